@@ -1,0 +1,380 @@
+#!/usr/bin/env python
+"""LAMMPS reference for the chiralgran headline throughput benchmark.
+
+Usage::
+
+    python benchmarks/lammps_bench.py --n 1000 4000 16000 64000 --steps 2000 --json out.json
+    bash benchmarks/lammps_env.sh --n 1000 4000 --steps 2000      # creates the venv first
+
+or, from another benchmark script::
+
+    from lammps_bench import run_lammps, triangular_lattice
+    res = run_lammps(4000, steps=2000)        # runs in a fresh subprocess
+
+System
+------
+2D triangular lattice of N = nx*ny discs (radius R=1, nearest-neighbour
+spacing a=1.986 -> 6 contacts per disc, overlap 0.014) in a periodic
+triclinic box Lx = nx*a, Ly = ny*a*sqrt(3)/2 (ny even).  Areal density 1,
+so m = pi R^2 = pi and, with ``fix nve/sphere disc``, I = m R^2 / 2.
+Oscillatory simple shear: ``fix deform xy wiggle A Tp`` with A = gamma0*Ly,
+gamma0 = 1e-3, Tp = 1 (time units), started in the affine state
+v_x = gammadot(0) (y - y_c), gammadot(0) = 2 pi gamma0 / Tp.
+
+Contact law -> LAMMPS options (checked against the GRANULAR sources and
+with a two-disc test, LAMMPS 22 Jul 2025 from PyPI)
+-------------------------------------------------------------------------
+``pair_coeff * * hooke KN ETA_N tangential linear_history KT XT MU damping velocity``
+
+* ``hooke KN ETA_N``      : elastic normal force  f_ne = KN * delta
+                            (delta = R_i + R_j - r).  ETA_N is *not* used by
+                            hooke itself; it is handed to the damping model.
+* ``damping velocity``    : f_nd = -ETA_N * v_n, v_n = (v_i - v_j).n,
+                            n = (x_i - x_j)/r.  ETA_N is an absolute
+                            coefficient (force/velocity).  The default
+                            (``viscoelastic``) would multiply by m_eff*a,
+                            ``mass_velocity`` by m_eff -- do not omit it.
+* ``linear_history KT XT MU``: f_t = -KT s - (XT*ETA_N) v_t, i.e. XT is a
+                            *ratio* to the normal damping prefactor, so
+                            zeta_t = XT*ETA_N (here 0.5*1 = 0.5).  s is the
+                            tangential spring (integral of v_t dt, projected
+                            on the tangent plane with its length kept).
+                            Coulomb: |f_t| <= MU*|f_ne + f_nd| (total normal
+                            force incl. damping); when exceeded f_t is scaled
+                            to MU|f_n| and s reset to -(f_t + zeta_t v_t)/KT.
+* v_t uses full radii: v_t = v_t,trans - (R_i w_i + R_j w_j) x n; the torque
+  arm is (R_i - delta/2).  Forces see the half-step velocities of LAMMPS'
+  velocity Verlet (v(t+dt/2)), positions x(t+dt).
+So f_n = kn delta - zeta_n v_n, f_t = -kt s - zeta_t v_t, |f_t| <= mu|f_n| with
+KN=kn, ETA_N=zeta_n, KT=kt, XT=zeta_t/zeta_n, MU=mu.
+
+Lees-Edwards: ``remap v`` (default here) makes LAMMPS add the box velocity
+difference to ghost images across the y boundary, so the streaming profile is
+carried by the particles' own velocities (what "start in the affine state"
+means).  ``remap x`` instead moves atoms affinely with the box *in addition*
+to their velocity and does not shift ghost velocities: with the affine initial
+velocity that double-counts the shear and creates a velocity jump of
+gammadot*Ly at the y boundary.  ``--remap x`` is available for comparison.
+
+Dynamics note: the shear period (1) is much shorter than the time a shear
+wave needs to cross the box (Ly/c_t with c_t = O(1): tens of time units
+already for N=1000), so with ``remap v`` the bulk keeps streaming with its
+initial affine velocity while only the Lees-Edwards boundary oscillates: the
+bulk strain keeps growing ~gammadot0*t and contacts start opening within
+~0.5 time units (6 -> 4..6 contacts, mean overlap of the surviving contacts
+grows).  This is real inertia, not a bug.
+``--remap x --v-init zero`` gives the purely affine, static reference (all 6
+contacts kept, tangential springs never loaded).
+
+Timing: wall clock (time.perf_counter) around ``run STEPS`` after a warm-up
+run; serial (1 MPI rank, OMP_NUM_THREADS=1).  Peak RSS is
+``ru_maxrss`` of the (per-N) subprocess.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO_ROOT = HERE.parent
+VENV_ENV_VAR = "CHIRALGRAN_LAMMPS_VENV"
+
+RADIUS = 1.0
+SPACING = 1.986
+DENSITY = 1.0
+
+
+def venv_dir() -> Path:
+    return Path(os.environ.get(VENV_ENV_VAR, str(REPO_ROOT / ".venv-lammps"))).resolve()
+
+
+# --------------------------------------------------------------------------
+# geometry (pure python/numpy: usable by the chiralgran side as well)
+# --------------------------------------------------------------------------
+def lattice_dims(n: int) -> tuple[int, int]:
+    """(nx, ny) with ny even and Lx ~= Ly; nx*ny is close to (not always equal to) n."""
+    ny = max(2, 2 * round(math.sqrt(2.0 * n / math.sqrt(3.0)) / 2.0))
+    nx = max(1, round(n / ny))
+    return nx, ny
+
+
+def triangular_lattice(n: int, spacing: float = SPACING):
+    """Positions (N,2) float64, Lx, Ly, nx, ny of the benchmark lattice.
+
+    Row j sits at y = (j + 0.5) h, h = spacing*sqrt(3)/2; odd rows are shifted
+    by spacing/2 in x.  Box is [0,Lx) x [0,Ly).
+    """
+    import numpy as np
+
+    nx, ny = lattice_dims(n)
+    h = spacing * math.sqrt(3.0) / 2.0
+    lx, ly = nx * spacing, ny * h
+    i = np.arange(nx, dtype=np.float64)
+    j = np.arange(ny)
+    xs = (i[None, :] + 0.25 + 0.5 * (j[:, None] % 2)) * spacing
+    ys = np.broadcast_to(((j + 0.5) * h)[:, None], xs.shape)
+    pos = np.stack([xs.ravel(), ys.ravel()], axis=1)
+    return pos, lx, ly, nx, ny
+
+
+# --------------------------------------------------------------------------
+# LAMMPS input
+# --------------------------------------------------------------------------
+def lammps_input(lx, ly, *, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t=0.5, mu=1.0,
+                 strain=1e-3, period=1.0, skin=0.3, remap="v"):
+    """The LAMMPS commands, split at the point where the atoms are created."""
+    xt = zeta_t / zeta_n if zeta_n > 0 else 0.0
+    head = f"""\
+units           lj
+dimension       2
+atom_style      sphere
+boundary        p p p
+newton          on
+region          box prism 0 {lx!r} 0 {ly!r} -0.5 0.5 0 0 0 units box
+create_box      1 box"""
+    tail = f"""\
+# atoms: lmp.create_atoms(N, ids, types, x, v) with the triangular lattice and
+#        v_x = gammadot0*(y - <y>), gammadot0 = 2*pi*{strain}/{period}
+set             group all diameter {2 * RADIUS!r}
+set             group all density/disc {DENSITY!r}
+pair_style      granular
+pair_coeff      * * hooke {kn!r} {zeta_n!r} tangential linear_history {kt!r} {xt!r} {mu!r} damping velocity
+comm_modify     vel yes
+neighbor        {skin!r} bin
+neigh_modify    delay 0 every 1 check yes
+timestep        {dt!r}
+fix             integ all nve/sphere disc
+fix             twod all enforce2d
+fix             shear all deform 1 xy wiggle {strain * ly!r} {period!r} remap {remap} units box
+compute         cnt all contact/atom
+compute         pl all pair/local dist force p4
+thermo_style    custom step cpu xy
+thermo          0"""
+    return head, tail
+
+
+def _preload_mpi():
+    """Make libmpi.so.12 (shipped by the PyPI 'mpich' wheel) loadable without LD_LIBRARY_PATH."""
+    import ctypes
+
+    for d in (Path(sys.prefix) / "lib", venv_dir() / "lib"):
+        lib = d / "libmpi.so.12"
+        if lib.exists():
+            try:
+                ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
+                return
+            except OSError:
+                pass
+
+
+def lammps_importable() -> bool:
+    try:
+        _preload_mpi()
+        import lammps  # noqa: F401
+        return True
+    except Exception:
+        return False
+
+
+def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t=0.5, mu=1.0,
+              strain=1e-3, period=1.0, skin=0.3, remap="v", v_init="affine"):
+    """Run one benchmark in *this* process (needs LAMMPS importable)."""
+    _preload_mpi()
+    import numpy as np
+    import lammps as lm
+    from lammps import lammps
+
+    pos, lx, ly, nx, ny = triangular_lattice(n)
+    natoms = nx * ny
+    gd0 = 2.0 * math.pi * strain / period
+    # fix deform restarts the wiggle phase (from the current tilt) at every
+    # `run`: keep the warm-up a whole number of periods so the timed run
+    # continues the same oscillation.
+    nper = round(period / dt)
+    if abs(nper * dt - period) < 1e-9 * period and warmup % nper:
+        warmup = -(-warmup // nper) * nper
+
+    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    head, tail = lammps_input(lx, ly, dt=dt, kn=kn, zeta_n=zeta_n, kt=kt, zeta_t=zeta_t, mu=mu,
+                              strain=strain, period=period, skin=skin, remap=remap)
+    lmp.commands_string(head)
+    x3 = np.zeros((natoms, 3))
+    x3[:, :2] = pos
+    v3 = np.zeros((natoms, 3))
+    if v_init == "affine":
+        v3[:, 0] = gd0 * (pos[:, 1] - pos[:, 1].mean())
+    elif v_init != "zero":
+        raise ValueError(v_init)
+    ids = np.arange(1, natoms + 1)
+    created = lmp.create_atoms(natoms, ids.tolist(), [1] * natoms, x3.ravel().tolist(),
+                               v3.ravel().tolist())
+    assert created == natoms, (created, natoms)
+    lmp.commands_string("\n".join(l for l in tail.splitlines() if not l.startswith("#")))
+
+    def extract_local():
+        arr = lmp.numpy.extract_compute("pl", lm.LMP_STYLE_LOCAL, lm.LMP_TYPE_ARRAY)
+        arr = np.array(arr, copy=True).reshape(-1, 3) if arr is not None else np.zeros((0, 3))
+        return arr[arr[:, 0] < 2 * RADIUS]
+
+    def contacts():
+        c = lmp.numpy.extract_compute("cnt", lm.LMP_STYLE_ATOM, lm.LMP_TYPE_VECTOR)
+        return np.array(c[: lmp.extract_setting("nlocal")], copy=True)
+
+    lmp.command("run 0")
+    rmass = lmp.numpy.extract_atom("rmass")[:natoms]
+    c0 = contacts()
+    loc0 = extract_local()
+
+    t0 = time.perf_counter()
+    lmp.command(f"run {warmup}")
+    t_warm = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    lmp.command(f"run {steps}")
+    seconds = time.perf_counter() - t0
+    thermo_last = lmp.last_thermo() or {}
+    lmp_cpu = float(thermo_last.get("CPU", float("nan")))
+
+    c1 = contacts()
+    loc1 = extract_local()
+    v = lmp.numpy.extract_atom("v")[:natoms]
+    m = lmp.numpy.extract_atom("rmass")[:natoms]
+    px, py = float(np.sum(m * v[:, 0])), float(np.sum(m * v[:, 1]))
+    t_total = (warmup + steps) * dt
+    xy = float(lmp.extract_box()[2])
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    res = {
+        "n": natoms, "nx": nx, "ny": ny, "lx": lx, "ly": ly,
+        "steps": steps, "warmup_steps": warmup, "dt": dt, "remap": remap, "v_init": v_init,
+        "seconds": seconds, "lammps_loop_seconds": lmp_cpu, "warmup_seconds": t_warm,
+        "us_per_particle_step": seconds / (natoms * steps) * 1e6,
+        "peak_rss_bytes": peak, "baseline_rss_bytes": rss0,
+        "peak_rss_bytes_per_particle": peak / natoms,
+        "delta_rss_bytes_per_particle": (peak - rss0) / natoms,
+        "mass": float(rmass[0]), "mass_minus_pi": float(rmass[0] - math.pi),
+        "contacts_start_min": int(c0.min()), "contacts_start_max": int(c0.max()),
+        "all_six_contacts_start": bool((c0 == 6).all()),
+        "n_contacts_start": int(len(loc0)),
+        "contacts_end_min": int(c1.min()), "contacts_end_max": int(c1.max()),
+        "n_contacts_end": int(len(loc1)),
+        "mean_overlap_start": float(np.mean(2 * RADIUS - loc0[:, 0])) if len(loc0) else None,
+        "mean_overlap": float(np.mean(2 * RADIUS - loc1[:, 0])) if len(loc1) else None,
+        "mean_abs_fn": float(np.mean(np.abs(loc1[:, 1]))) if len(loc1) else None,
+        "mean_abs_fn_start": float(np.mean(np.abs(loc0[:, 1]))) if len(loc0) else None,
+        "mean_abs_ft": float(np.mean(loc1[:, 2])) if len(loc1) else None,
+        "px": px, "py": py,
+        "xy_tilt_end": xy,
+        "xy_tilt_expected": strain * ly * math.sin(2 * math.pi * (steps * dt) / period),
+        "lammps_version": lmp.version(),
+    }
+    lmp.close()
+    return res
+
+
+# --------------------------------------------------------------------------
+# public entry point: subprocess per N (RSS is per N)
+# --------------------------------------------------------------------------
+def _python_with_lammps() -> str:
+    """An interpreter that can import lammps: this one, else the venv's."""
+    if lammps_importable():
+        return sys.executable
+    py = venv_dir() / "bin" / "python"
+    if py.exists():
+        return str(py)
+    raise RuntimeError(
+        f"LAMMPS not importable and no venv at {venv_dir()}; run "
+        f"`bash {HERE / 'lammps_env.sh'}` (or set {VENV_ENV_VAR})")
+
+
+def _child_env(python: str) -> dict:
+    env = dict(os.environ)
+    env["OMP_NUM_THREADS"] = "1"
+    libdir = str(Path(python).resolve().parent.parent / "lib")
+    libdir2 = str(Path(python).parent.parent / "lib")
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(
+        [libdir2, libdir] + ([env["LD_LIBRARY_PATH"]] if env.get("LD_LIBRARY_PATH") else []))
+    return env
+
+
+def run_lammps(n, steps, dt=0.01, kt=10.0, *, kn=1.0, zeta_n=1.0, zeta_t=0.5, mu=1.0,
+               warmup=200, strain=1e-3, period=1.0, skin=0.3, remap="v", v_init="affine",
+               subprocess_per_run=True, timeout=None) -> dict:
+    """Benchmark N discs in LAMMPS; returns the result dict (see module docstring).
+
+    By default runs in a fresh interpreter (the venv's python when lammps is
+    not importable here) so that peak RSS is per run.
+    """
+    kw = dict(warmup=warmup, dt=dt, kn=kn, zeta_n=zeta_n, kt=kt, zeta_t=zeta_t, mu=mu,
+              strain=strain, period=period, skin=skin, remap=remap, v_init=v_init)
+    if not subprocess_per_run:
+        return _run_here(n, steps, **kw)
+    python = _python_with_lammps()
+    cmd = [python, str(Path(__file__).resolve()), "--single", str(n), "--steps", str(steps),
+           "--params", json.dumps(kw)]
+    out = subprocess.run(cmd, env=_child_env(python), capture_output=True, text=True,
+                         timeout=timeout)
+    if out.returncode != 0:
+        raise RuntimeError(f"LAMMPS run failed (rc={out.returncode}):\n{out.stderr[-4000:]}")
+    line = [l for l in out.stdout.splitlines() if l.startswith("RESULT ")][-1]
+    return json.loads(line[len("RESULT "):])
+
+
+def _table(results: dict) -> str:
+    hdr = (f"{'N':>7} {'steps':>6} {'seconds':>9} {'us/(p*step)':>12} {'peakRSS/N':>10} "
+           f"{'dRSS/N':>8} {'6 cont.':>7} {'<overlap>':>10} {'<|fn|>':>9} {'px':>10}")
+    rows = [hdr, "-" * len(hdr)]
+    for r in results.values():
+        rows.append(f"{r['n']:>7} {r['steps']:>6} {r['seconds']:>9.3f} "
+                    f"{r['us_per_particle_step']:>12.4f} {r['peak_rss_bytes_per_particle']:>10.0f} "
+                    f"{r['delta_rss_bytes_per_particle']:>8.0f} "
+                    f"{str(r['all_six_contacts_start']):>7} {r['mean_overlap']:>10.6f} "
+                    f"{r['mean_abs_fn']:>9.6f} {r['px']:>10.2e}")
+    return "\n".join(rows)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, nargs="+", default=[1000, 4000, 16000])
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--warmup", type=int, default=200)
+    ap.add_argument("--dt", type=float, default=0.01)
+    ap.add_argument("--kt", type=float, default=10.0)
+    ap.add_argument("--remap", choices=["v", "x"], default="v")
+    ap.add_argument("--v-init", choices=["affine", "zero"], default="affine")
+    ap.add_argument("--json", type=str, default=None)
+    ap.add_argument("--single", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--params", type=str, default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+
+    if a.single is not None:  # child mode
+        os.environ["OMP_NUM_THREADS"] = "1"
+        kw = json.loads(a.params) if a.params else {}
+        res = _run_here(a.single, a.steps, **kw)
+        print("RESULT " + json.dumps(res), flush=True)
+        return 0
+
+    results = {}
+    for n in a.n:
+        r = run_lammps(n, a.steps, dt=a.dt, kt=a.kt, warmup=a.warmup, remap=a.remap,
+                       v_init=a.v_init)
+        results[str(r["n"])] = r
+        print(f"N={r['n']}: {r['us_per_particle_step']:.4f} us/particle-step "
+              f"({r['seconds']:.2f} s)", file=sys.stderr, flush=True)
+    print(f"LAMMPS {next(iter(results.values()))['lammps_version']}, serial, "
+          f"dt={a.dt}, remap {a.remap}, v_init {a.v_init}")
+    print(_table(results))
+    if a.json:
+        Path(a.json).write_text(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

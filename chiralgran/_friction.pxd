@@ -1,0 +1,80 @@
+# cython: language_level=3
+"""The contact law of chiralgran, in one place (see docs/model.md, "Contact law").
+
+Everything here is ``cdef inline ... noexcept nogil`` and is compiled into the engine
+(`_engine.pyx`).  One call evaluates one contact between discs i and j.
+
+Conventions (2D, z out of the plane, counterclockwise positive):
+  n   = r_ij / |r_ij|,  r_ij = r_i - r_j (minimum image)          points from j to i
+  t   = z x n = (-n_y, n_x)                                       tangent
+  a_i = R_i d / (R_i + R_j)                                       lever arm of i (SM torque)
+  v_c = v_i - v_j - (a_i w_i + a_j w_j) t                         contact-point velocity of i rel. j
+  vn  = v_c . n,  vt = v_c . t
+  f   = fn n + ft t   (force on i;  j receives -f)
+  fn  = kn delta - zeta_n vn
+  ft  = -kt s - zeta_t vt, truncated to |ft| <= mu_eff |fn|
+  tau_i = -a_i ft,  tau_j = -a_j ft
+  mu_eff = mu (1 + eps * sense),  sense = +1 when the contact point of i slides
+           clockwise relative to j ((v_c x r_ij).z > 0, i.e. vt < 0), -1 otherwise;
+           ties (vt == 0) take the sense the trial force would slide (sign of ft_trial).
+The scalar s is the tangential spring in the co-rotating contact frame (s_vec = s t), so it
+stays in the tangent line as the contact rotates, exactly as the SM's projected update.
+"""
+
+cdef struct ContactParams:
+    double kn
+    double kt
+    double zeta_n
+    double zeta_t
+    double mu
+    double eps
+    int friction      # 0: frictionless (no tangential force, no torque, no history)
+
+
+cdef struct ContactOut:
+    double fn         # normal force component along n (on i)
+    double ft         # tangential force component along t (on i)
+    double s_new      # tangential spring after the Coulomb truncation
+    int sliding       # 0 sticking, +1 sliding with sense +1 (mu(1+eps)), -1 sense -1
+
+
+cdef inline double _sign(double x) noexcept nogil:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+cdef inline void contact_law(const ContactParams* p, double delta, double vn, double vt,
+                             double s_trial, ContactOut* out) noexcept nogil:
+    """Normal spring-dashpot plus chiral Coulomb friction for one contact.
+
+    delta : overlap (> 0);  vn, vt : contact-point relative velocity components;
+    s_trial : tangential spring before truncation (already incremented by the integrator).
+    """
+    cdef double fn = p.kn * delta - p.zeta_n * vn
+    cdef double ft, fcrit, sense, afn
+    out.fn = fn
+    if p.friction == 0:
+        out.ft = 0.0
+        out.s_new = 0.0
+        out.sliding = 0
+        return
+    ft = -p.kt * s_trial - p.zeta_t * vt
+    # sliding sense from the contact-point velocity, tie broken by the trial force
+    if vt < 0.0:
+        sense = 1.0
+    elif vt > 0.0:
+        sense = -1.0
+    else:
+        sense = _sign(ft)
+    afn = fn if fn >= 0.0 else -fn
+    fcrit = p.mu * (1.0 + p.eps * sense) * afn
+    if ft > fcrit or ft < -fcrit:
+        ft = fcrit if ft > 0.0 else -fcrit
+        out.sliding = <int> sense if sense != 0.0 else 1
+        if p.kt > 0.0:
+            out.s_new = -(ft + p.zeta_t * vt) / p.kt
+        else:
+            out.s_new = 0.0
+    else:
+        out.sliding = 0
+        out.s_new = s_trial
+    out.ft = ft

@@ -1,0 +1,304 @@
+"""Driven dynamics of discs (the *simulate* layer): velocity Verlet with Lees-Edwards.
+
+``DrivenDynamics`` subclasses ASE's ``MolecularDynamics`` so ``attach``, ``trajectory``,
+``logfile``, ``loginterval`` and ``irun`` behave as in ASE; between observer calls the
+steps run inside compiled code.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from ase.md.md import MolecularDynamics
+
+from . import theory
+from .calculator import ChiralGranular
+from .drives import Drive, NoDrive
+from .strain import deformation_gradient
+
+__all__ = ["DrivenDynamics", "PointLoad", "SimulationError", "TimestepWarning", "SCHEMES"]
+
+#: integration schemes (docs/model.md, "Time integration")
+SCHEMES = ("verlet", "verlet-predicted")
+
+
+class SimulationError(RuntimeError):
+    """A run blew up (non-finite state or an overlap beyond the allowed limit)."""
+
+
+class TimestepWarning(UserWarning):
+    """The time step is above the recommended fraction of the stability limit."""
+
+
+class PointLoad:
+    """Constant external force and torque on chosen particles.
+
+    Parameters
+    ----------
+    indices : int or array_like of int
+        Particles that receive the load.
+    force : array_like, shape (2,) or (len(indices), 2)
+        Force (force units) on each particle.
+    torque : float or array_like, shape (len(indices),)
+        Torque (z, counterclockwise positive).
+    """
+
+    def __init__(self, indices, force=(0.0, 0.0), torque=0.0):
+        self.indices = np.atleast_1d(np.asarray(indices, dtype=int))
+        f = np.asarray(force, float)
+        self.force = np.broadcast_to(f[..., :2], (len(self.indices), 2)).copy()
+        self.torque = np.broadcast_to(np.asarray(torque, float), (len(self.indices),)).copy()
+        if not (np.all(np.isfinite(self.force)) and np.all(np.isfinite(self.torque))):
+            raise ValueError("PointLoad force and torque must be finite")
+
+    def __repr__(self):
+        return f"PointLoad(indices={self.indices.tolist()}, force={self.force.tolist()})"
+
+
+class DrivenDynamics(MolecularDynamics):
+    """Velocity-Verlet dynamics of chiral-friction discs under a drive.
+
+    Parameters
+    ----------
+    atoms : ase.Atoms
+        Discs (see :mod:`chiralgran.build`) with a :class:`ChiralGranular` calculator.
+    timestep : float
+        dt (time).
+    drive : Drive, optional
+        :class:`OscillatoryShear`, :class:`SteadyShear`, :class:`BoundaryShear` or None.
+    loads : list of PointLoad, optional
+        Constant external forces and torques.
+    scheme : {"verlet", "verlet-predicted"}
+        "verlet": forces use the half-step velocities (the usual DEM practice, as LAMMPS).
+        "verlet-predicted": dashpots use v_n + dt a_n and the tangential spring is
+        advanced at mid-step; second order also with damping (docs/model.md).
+    affine_start : bool
+        At t = 0 add the drive's streaming velocity L(0)(r - r_ref) to the velocities.
+    check_timestep : bool
+        Warn above half and raise above the conservative stability estimate
+        :func:`chiralgran.theory.critical_timestep`.
+    max_overlap : float
+        Stop with :class:`SimulationError` when an overlap exceeds this fraction of the
+        smaller radius.
+    trajectory, logfile, loginterval, append_trajectory
+        As in ASE.
+    """
+
+    def __init__(self, atoms, timestep, drive=None, loads=None, scheme="verlet",
+                 affine_start=True, check_timestep=True, max_overlap=1.0,
+                 trajectory=None, logfile=None, loginterval=1, append_trajectory=False):
+        if not isinstance(atoms.calc, ChiralGranular):
+            raise TypeError("atoms.calc must be a chiralgran.ChiralGranular calculator: "
+                            "atoms.calc = chiralgran.ChiralGranular(...)")
+        if not (np.isfinite(timestep) and timestep > 0):
+            raise ValueError(f"timestep must be finite and > 0, got {timestep!r}")
+        if scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.drive = NoDrive() if drive is None else drive
+        if not isinstance(self.drive, Drive):
+            raise TypeError(f"drive must be a chiralgran Drive, got {type(drive).__name__}")
+        self.drive.check(atoms)
+        self.loads = list(loads or [])
+        self.scheme = scheme
+        super().__init__(atoms, timestep, trajectory=trajectory, logfile=logfile,
+                         loginterval=loginterval, append_trajectory=append_trajectory)
+        self.calc = atoms.calc
+        self.engine = self.calc.get_engine(atoms)
+        self.calc.push_state(atoms)
+        if check_timestep:
+            self._check_timestep(timestep)
+        eng = self.engine
+        eng.dt = float(timestep)
+        eng.second_order = scheme == "verlet-predicted"
+        eng.overlap_limit = float(max_overlap)
+        m = eng.mass
+        rref = (m[:, None] * eng.pos).sum(0) / m.sum()
+        kind, amp, omega, phase, E = self.drive._engine_spec()
+        eng.set_drive(kind, amp, omega, phase, E, self.drive.deforms_cell, self.drive.sllod,
+                      float(rref[0]), float(rref[1]))
+        walls = self.drive.wall_mask(atoms) if self.drive.walls else np.zeros(len(atoms), bool)
+        eng.mobile[:] = ~walls
+        eng.use_walls = bool(walls.any())
+        if eng.use_walls:
+            D = eng.drive_matrices(eng.t)[0]
+            eng.x0[:] = rref + (eng.pos - rref) @ np.linalg.inv(D).T
+            eng.omega[walls] = 0.0
+        self._set_loads()
+        if affine_start and eng.t == 0.0 and self.drive.sllod:
+            L = self.drive.velocity_gradient(0.0)
+            eng.vel[~walls] += (eng.pos[~walls] - rref) @ L.T
+        # initial forces (full-step velocities, committed history)
+        self._initial_forces()
+        self._snapshot = None
+        self._pull()
+
+    # ------------------------------------------------------------------ helpers
+    def _check_timestep(self, dt):
+        p = self.calc.parameters
+        eng = self.engine
+        kt = 0.0 if self.calc.frictionless else p["kt"]
+        est = theory.critical_timestep(p["kn"], kt, float(eng.mass.min()),
+                                       float(eng.radius.min()))
+        if dt > est:
+            raise ValueError(
+                f"timestep {dt:g} exceeds the stability estimate {est:.3g} "
+                f"(2/omega_max with omega_max^2 = 12 (kn + 3 kt)/m_min, kn={p['kn']:g}, "
+                f"kt={kt:g}, m_min={eng.mass.min():.3g}); use dt <= {0.5 * est:.3g} "
+                "or pass check_timestep=False if you know better")
+        if dt > 0.5 * est:
+            warnings.warn(f"timestep {dt:g} is above half the stability estimate {est:.3g}",
+                          TimestepWarning, stacklevel=3)
+
+    def _set_loads(self):
+        eng = self.engine
+        eng.ext_force[:] = 0.0
+        eng.ext_torque[:] = 0.0
+        for load in self.loads:
+            if load.indices.size and (load.indices.max() >= eng.n or load.indices.min() < -eng.n):
+                raise IndexError(f"PointLoad index out of range for {eng.n} particles")
+            np.add.at(eng.ext_force, load.indices, load.force)
+            np.add.at(eng.ext_torque, load.indices, load.torque)
+        eng.use_ext = bool(np.any(eng.ext_force) or np.any(eng.ext_torque))
+
+    def _initial_forces(self):
+        code = self.engine.compute()
+        self._raise_on(code, 0)
+
+    def _raise_on(self, code, step):
+        if not code:
+            return
+        info = self.engine.err_info
+        if code == 2:
+            i, j, d = info
+            raise SimulationError(
+                f"step {step}: overlap {d:.4g} between particles {i} and {j} exceeds "
+                f"{self.engine.overlap_limit:g} x the smaller radius: the run blew up "
+                "(time step too large or forces too strong); reduce dt")
+        raise SimulationError(
+            f"step {step}: non-finite velocity of particle {info[0]}: the run blew up; "
+            "reduce dt or check the parameters")
+
+    def _pull(self):
+        """Engine -> atoms and calculator results; remember what we wrote."""
+        self.calc.pull_state(self.atoms)
+        self.calc._results_from_dynamics(self.atoms)
+        self._snapshot = self._state_key()
+
+    def _state_key(self):
+        a = self.atoms
+        return (a.positions.copy(), a.get_momenta().copy(), a.arrays["angles"].copy(),
+                a.arrays["angular_velocities"].copy(), a.arrays["radii"].copy(),
+                a.get_masses().copy(), a.cell.array.copy())
+
+    def _push_if_changed(self):
+        """atoms -> engine when the user (or an observer) changed the atoms."""
+        key = self._state_key()
+        if self._snapshot is not None and all(np.array_equal(x, y)
+                                              for x, y in zip(key, self._snapshot)):
+            return
+        self.calc.push_state(self.atoms)
+        if self.engine.use_walls:
+            self.engine.omega[~self.engine.mobile.astype(bool)] = 0.0
+        self._initial_forces()
+        self._snapshot = key
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def time(self):
+        """Simulation time (time units)."""
+        return self.engine.t
+
+    def get_time(self):
+        return self.engine.t
+
+    def step(self, forces=None):
+        """One step (ASE interface); prefer ``run``, which steps in compiled code."""
+        self._advance(1)
+
+    def _advance(self, nsteps):
+        self._push_if_changed()
+        code, done = self.engine.run(int(nsteps))
+        if code:
+            step = self.nsteps + done
+            self.nsteps += done
+            self._pull()
+            self._raise_on(code, step)
+        self._pull()
+
+    def _next_observer_step(self):
+        nxt = np.inf
+        for _, interval, _, _ in self.observers:
+            if interval > 0:
+                nxt = min(nxt, (self.nsteps // interval + 1) * interval)
+            elif abs(interval) > self.nsteps:
+                nxt = min(nxt, abs(interval))
+        return nxt
+
+    def irun(self, steps=50):
+        """Run ``steps`` steps as a generator; yields after every chunk of compiled steps
+        that ends where an observer is due (and at the start)."""
+        self.max_steps = self.nsteps + int(steps)
+        if self.nsteps == 0:
+            if self.trajectory is None or self._traj_is_empty():
+                self.call_observers()
+        yield False
+        while self.nsteps < self.max_steps:
+            chunk = int(min(self._next_observer_step(), self.max_steps) - self.nsteps)
+            self._advance(chunk)
+            self.nsteps += chunk
+            self.call_observers()
+            yield False
+
+    def run(self, steps=50):
+        """Run ``steps`` steps (compiled between observer calls)."""
+        for _ in self.irun(steps):
+            pass
+        return False
+
+    def _traj_is_empty(self):
+        try:
+            return super()._traj_is_empty()
+        except AttributeError:  # older ASE
+            return True
+
+    def apply_strain(self, mode=None, magnitude=None, F=None):
+        """Instantaneous affine deformation of cell and particles, history kept.
+
+        Either ``mode`` (0..3, the SM basis e0..e3) and ``magnitude``, or a deformation
+        gradient ``F`` (2, 2).  Positions map as r -> r_ref + F (r - r_ref); velocities
+        keep their peculiar part relative to the drive's streaming velocity.
+        """
+        if F is None:
+            if mode is None or magnitude is None:
+                raise ValueError("give mode (0..3) and magnitude, or a 2x2 deformation gradient F")
+            F = deformation_gradient(mode, magnitude)
+        F = np.asarray(F, float).reshape(2, 2)
+        if not np.all(np.isfinite(F)) or np.linalg.det(F) <= 0.05:
+            raise ValueError(f"strain step F = {F.tolist()} would invert or collapse the box "
+                             f"(det F = {np.linalg.det(F):.3g}); use a smaller step")
+        self._push_if_changed()
+        eng = self.engine
+        rref = np.array([eng.rrefx, eng.rrefy])
+        t = eng.t
+        D, Dd, _ = eng.drive_matrices(t)
+        _, _, Href = eng.get_cell()
+        if eng.cell_follows_drive:
+            Href_new = np.linalg.solve(D, F @ D @ Href)
+            L = Dd @ np.linalg.inv(D) if self.drive.sllod else np.zeros((2, 2))
+        else:
+            Href_new = F @ Href
+            L = np.zeros((2, 2))
+        dr = eng.pos - rref
+        mob = eng.mobile.astype(bool)
+        eng.vel[mob] += (dr[mob] @ (F - np.eye(2)).T) @ L.T
+        eng.pos[:] = rref + dr @ F.T
+        if eng.use_walls:
+            G = np.linalg.solve(D, F @ D)
+            eng.x0[:] = rref + (eng.x0 - rref) @ G.T
+        # keep the Verlet list: it stays valid under the affine map (checked by skin test)
+        pb, Hb, Hp = eng.get_build_state()
+        eng.set_href(Href_new)
+        eng.set_build_state(pb, Hb, F @ Hp)
+        self._initial_forces()
+        self._pull()
+        return F

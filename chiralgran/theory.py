@@ -1,0 +1,53 @@
+"""Closed-form results used as references by tests, examples and the CLI."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["reduced_mass", "damping_ratio", "restitution", "contact_time",
+           "critical_timestep", "odd_modulus_prediction"]
+
+
+def reduced_mass(m1, m2):
+    """m1 m2 / (m1 + m2)."""
+    return m1 * m2 / (m1 + m2)
+
+
+def damping_ratio(kn, zeta_n, m_eff):
+    """eta = zeta_n / (2 sqrt(m_eff kn)) of the linear spring-dashpot."""
+    return zeta_n / (2.0 * np.sqrt(m_eff * kn))
+
+
+def restitution(kn, zeta_n, m_eff):
+    """Normal restitution e = exp(-pi eta / sqrt(1 - eta^2)) of the linear spring-dashpot
+    (the contact ends when the overlap returns to zero)."""
+    eta = damping_ratio(kn, zeta_n, m_eff)
+    if eta >= 1:
+        return 0.0
+    return float(np.exp(-np.pi * eta / np.sqrt(1 - eta**2)))
+
+
+def contact_time(kn, zeta_n, m_eff):
+    """Duration pi / omega_d of a linear spring-dashpot collision,
+    omega_d = sqrt(kn/m_eff - (zeta_n / (2 m_eff))^2)."""
+    w2 = kn / m_eff - (zeta_n / (2 * m_eff)) ** 2
+    if w2 <= 0:
+        return np.inf
+    return float(np.pi / np.sqrt(w2))
+
+
+def critical_timestep(kn, kt, m_min, r_min, coordination=6):
+    """Conservative (Gershgorin) bound on the velocity-Verlet stability limit.
+
+    The largest contact-network frequency obeys
+    omega_max^2 <= 2 z (kn + 3 kt) / m_min for discs (I = m R^2/2, so a tangential
+    contact spring acts on an effective mass m/3 through translation plus rotation);
+    Verlet is stable for dt < 2 / omega_max.  The true limit is larger; see
+    docs/performance.md for measured limits.
+    """
+    w2 = 2.0 * coordination * (kn + 3.0 * kt) / m_min
+    return float(2.0 / np.sqrt(w2))
+
+
+def odd_modulus_prediction(mu, eps, G, spinning=True):
+    """Heuristic of the paper (Eq. 4): K^o = mu (1 - eps) G when Omega != 0, else 0."""
+    return mu * (1.0 - eps) * G if spinning else 0.0
