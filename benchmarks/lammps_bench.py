@@ -234,11 +234,14 @@ def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t
     loc0 = extract_local()
 
     t0 = time.perf_counter()
-    lmp.command(f"run {warmup}")
+    lmp.command(f"run {warmup} post no")
     t_warm = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    lmp.command(f"run {steps}")
+    # `pre no`: skip init(), which would reset fix deform's wiggle h_rate to 0
+    # (LAMMPS sets it only in end_of_step) and give one step of wrong
+    # Lees-Edwards ghost velocities; the phase continues (warm-up = k periods).
+    lmp.command(f"run {steps} pre no post no")
     seconds = time.perf_counter() - t0
     thermo_last = lmp.last_thermo() or {}
     lmp_cpu = float(thermo_last.get("CPU", float("nan")))
@@ -349,6 +352,7 @@ def main(argv=None):
     ap.add_argument("--kt", type=float, default=10.0)
     ap.add_argument("--remap", choices=["v", "x"], default="v")
     ap.add_argument("--v-init", choices=["affine", "zero"], default="affine")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per N; the fastest is reported")
     ap.add_argument("--json", type=str, default=None)
     ap.add_argument("--single", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--params", type=str, default=None, help=argparse.SUPPRESS)
@@ -363,8 +367,12 @@ def main(argv=None):
 
     results = {}
     for n in a.n:
-        r = run_lammps(n, a.steps, dt=a.dt, kt=a.kt, warmup=a.warmup, remap=a.remap,
-                       v_init=a.v_init)
+        runs = [run_lammps(n, a.steps, dt=a.dt, kt=a.kt, warmup=a.warmup, remap=a.remap,
+                           v_init=a.v_init) for _ in range(a.repeat)]
+        # report the fastest repeat (least disturbed); keep all timings
+        r = dict(min(runs, key=lambda q: q["seconds"]))
+        r["us_per_particle_step_all"] = [q["us_per_particle_step"] for q in runs]
+        r["peak_rss_bytes"] = max(q["peak_rss_bytes"] for q in runs)
         results[str(r["n"])] = r
         print(f"N={r['n']}: {r['us_per_particle_step']:.4f} us/particle-step "
               f"({r['seconds']:.2f} s)", file=sys.stderr, flush=True)

@@ -204,12 +204,14 @@ cdef class Engine:
     cdef public int n
     cdef public object pos, vel, theta, omega, radius, mass, inertia, ext_force, ext_torque
     cdef public object mobile, region, x0, pos_build, vpred, wpred
-    cdef object fbuf, sbuf, rbuf
+    cdef object fbuf, sbuf, rbuf, obuf
+    cdef public bint have_onebody
     cdef public int nthreads
     # parameters
     cdef public double kn, kt, zeta_n, zeta_t, mu, eps, zeta, zeta_r
     cdef public bint friction, second_order, use_ext, use_walls, sllod, cell_follows_drive
     cdef public double skin, overlap_limit
+    cdef public int rebuild_every
     cdef public bint want_stress, want_energy, accumulate, store_pair
     cdef public int nregion
     # cell and drive
@@ -285,6 +287,8 @@ cdef class Engine:
         self.vpred = np.zeros((n, 2))
         self.wpred = np.zeros(n)
         self.fbuf = np.zeros((self.nthreads, n, 3))
+        self.obuf = np.zeros((n, 3))
+        self.have_onebody = False
         self.sbuf = np.zeros((self.nthreads, 8))
         self.nregion = 0
         self.rbuf = np.zeros((self.nthreads, 1, 4))
@@ -296,7 +300,8 @@ cdef class Engine:
         memset(self.start, 0, (n + 1) * sizeof(int))
         self._reserve(max(16, 8 * n))
         self.skin = 0.3
-        self.overlap_limit = 1.0
+        self.overlap_limit = INFINITY
+        self.rebuild_every = 0
         self.kn = 1.0
         self.kt = 0.0
         self.zeta_n = 0.0
@@ -417,6 +422,41 @@ cdef class Engine:
         D[2] = g[0] * self.E[2]
         D[3] = 1.0 + g[0] * self.E[3]
 
+    cdef void _rates(self, double t, int mode, double* V, double* L, double* A) noexcept nogil:
+        """Discrete drive rates at time t, consistent with the integrator (docs/model.md).
+
+        mode 0 (central, full-step velocities): V = (D(t+dt) - D(t-dt)) / 2dt
+        mode 1 (half-step velocities):          V = (D(t) - D(t-dt)) / dt
+        mode 2 (predicted velocities):          V = (3D(t) - 4D(t-dt) + D(t-2dt)) / 2dt
+        L = V D(t)^-1 (streaming velocity gradient),
+        A = (D(t+dt) - 2D(t) + D(t-dt)) / dt^2 D(t)^-1 (SLLOD acceleration gradient), so that
+        velocity Verlet moves an affine state exactly with the cell.
+        """
+        cdef double Dm[4]
+        cdef double D0[4]
+        cdef double Dp[4]
+        cdef double Dmm[4]
+        cdef double Dinv[4]
+        cdef double acc[4]
+        cdef double h = self.dt
+        cdef int k
+        self._D(t - h, Dm)
+        self._D(t, D0)
+        self._D(t + h, Dp)
+        if mode == 2:
+            self._D(t - 2 * h, Dmm)
+        for k in range(4):
+            if mode == 0:
+                V[k] = (Dp[k] - Dm[k]) / (2 * h)
+            elif mode == 1:
+                V[k] = (D0[k] - Dm[k]) / h
+            else:
+                V[k] = (3 * D0[k] - 4 * Dm[k] + Dmm[k]) / (2 * h)
+            acc[k] = (Dp[k] - 2 * D0[k] + Dm[k]) / (h * h)
+        _mat_inv(D0, Dinv)
+        _mat_mul(V, Dinv, L)
+        _mat_mul(acc, Dinv, A)
+
     cdef void _update_cell(self, double t, int shift_prev) noexcept nogil:
         cdef double g[3]
         cdef double D[4]
@@ -439,6 +479,14 @@ cdef class Engine:
             memcpy(self.H, self.Href, 4 * sizeof(double))
             memset(self.Hdot, 0, 4 * sizeof(double))
         _mat_inv(self.H, self.Hinv)
+
+    def velocity_gradient(self, int mode=0):
+        """Streaming velocity gradient L (2x2) at the current time (see _rates)."""
+        cdef double V[4]
+        cdef double L[4]
+        cdef double A[4]
+        self._rates(self.t, mode, V, L, A)
+        return np.array([[L[0], L[1]], [L[2], L[3]]])
 
     def drive_matrices(self, double t):
         """(D, Ddot, Dddot) of the drive at time t, as 2x2 arrays."""
@@ -668,7 +716,8 @@ cdef class Engine:
         self.list_valid = True
 
     cdef bint _needs_rebuild(self):
-        """Skin criterion relative to the affine deformation since the last build."""
+        """Skin criterion relative to the affine deformation since the last build, or a
+        Lees-Edwards tilt past half a box length (box flip due)."""
         cdef double T[4]
         cdef double Hbinv[4]
         cdef double a, b, c, d, s1, s2, smin, dxm, dym, dmax2, d2, q, rmax
@@ -676,6 +725,10 @@ cdef class Engine:
         cdef double* p = <double*> cnp.PyArray_DATA(self.pos)
         cdef double* pb = <double*> cnp.PyArray_DATA(self.pos_build)
         cdef double* R = <double*> cnp.PyArray_DATA(self.radius)
+        if self.pbcx and self.pbcy:
+            q = (self.H[0] * self.H[1] + self.H[2] * self.H[3]) / (self.H[0] * self.H[0] + self.H[2] * self.H[2])
+            if q > 0.5 + 1e-12 or q < -0.5 - 1e-12:
+                return True
         _mat_inv(self.Hb, Hbinv)
         _mat_mul(self.H, Hbinv, T)
         dmax2 = 0.0
@@ -739,19 +792,29 @@ cdef class Engine:
         S.region = <int*> cnp.PyArray_DATA(self.region)
         S.nregion = self.nregion if self.want_stress else 0
         S.overlap_limit = self.overlap_limit
+        cdef double Vs[4]
+        cdef double Vh[4]
+        cdef double L[4]
+        cdef double A[4]
+        cdef double HVs[4]
+        cdef double HVh[4]
+        if self.cell_follows_drive:
+            self._rates(self.t, (2 if predicted else 1) if stepping else 0, Vs, L, A)
+            self._rates(self.t, 1 if stepping else 0, Vh, L, A)
+            _mat_mul(Vs, self.Href, HVs)
+            _mat_mul(Vh, self.Href, HVh)
+        else:
+            memset(HVs, 0, 4 * sizeof(double))
+            memset(HVh, 0, 4 * sizeof(double))
         for kx in range(-1, 2):
             for ky in range(-1, 2):
                 k = _imidx(kx, ky)
                 S.imgx[k] = self.H[0] * kx + self.H[1] * ky
                 S.imgy[k] = self.H[2] * kx + self.H[3] * ky
-                S.imgvx[k] = self.Hdot[0] * kx + self.Hdot[1] * ky
-                S.imgvy[k] = self.Hdot[2] * kx + self.Hdot[3] * ky
-                if stepping:
-                    S.imghx[k] = ((self.H[0] - self.Hprev[0]) * kx + (self.H[1] - self.Hprev[1]) * ky) / self.dt
-                    S.imghy[k] = ((self.H[2] - self.Hprev[2]) * kx + (self.H[3] - self.Hprev[3]) * ky) / self.dt
-                else:
-                    S.imghx[k] = S.imgvx[k]
-                    S.imghy[k] = S.imgvy[k]
+                S.imgvx[k] = HVs[0] * kx + HVs[1] * ky
+                S.imgvy[k] = HVs[2] * kx + HVs[3] * ky
+                S.imghx[k] = HVh[0] * kx + HVh[1] * ky
+                S.imghy[k] = HVh[2] * kx + HVh[3] * ky
 
     cdef int _forces(self, bint stepping, bint predicted) except -1:
         """Evaluate all forces and torques into fbuf[0]; returns 0 or an error code."""
@@ -768,6 +831,7 @@ cdef class Engine:
         cdef double[:, ::1] ef = self.ext_force
         cdef double[::1] et = self.ext_torque
         cdef double[::1] m = self.mass
+        cdef double[:, ::1] ob
         cdef double errbuf[4]
         cdef double g[3]
         cdef double D[4]
@@ -811,22 +875,21 @@ cdef class Engine:
         self.sraw[2] = sb[0, 2]
         self.sraw[3] = sb[0, 3]
         self.energy = sb[0, 4]
-        # one-body terms: drag relative to the streaming velocity, SLLOD force, loads
+        # one-body terms (drag relative to the streaming velocity, SLLOD force, loads) go
+        # to obuf, so that fbuf[0] keeps the interaction forces alone
         self._g(self.t, g)
-        sllod_acc = self.sllod and g[2] != 0.0
+        sllod_acc = self.sllod and self.gkind == G_SIN
+        self.have_onebody = drag or sllod_acc or rdrag or self.use_ext
+        if not self.have_onebody:
+            if errbuf[0] != 0.0:
+                self.err_info = (int(errbuf[1]), int(errbuf[2]), errbuf[3])
+                return ERR_OVERLAP
+            return 0
+        ob = self.obuf
+        ob[:, :] = 0.0
         if drag or sllod_acc:
-            D[0] = 1.0 + g[0] * self.E[0]
-            D[1] = g[0] * self.E[1]
-            D[2] = g[0] * self.E[2]
-            D[3] = 1.0 + g[0] * self.E[3]
-            _mat_inv(D, Dinv)
-            for k in range(4):
-                Dd[k] = g[1] * self.E[k]
-                Ddd[k] = g[2] * self.E[k]
-            if self.sllod:
-                _mat_mul(Dd, Dinv, L)
-                _mat_mul(Ddd, Dinv, A)
-            else:
+            self._rates(self.t, (2 if predicted else 1) if stepping else 0, Dd, L, A)
+            if not self.sllod:
                 memset(L, 0, 4 * sizeof(double))
                 memset(A, 0, 4 * sizeof(double))
             for i in range(n):
@@ -835,19 +898,19 @@ cdef class Engine:
                 if drag:
                     ux = L[0] * rx + L[1] * ry
                     uy = L[2] * rx + L[3] * ry
-                    fb[0, i, 0] -= self.zeta * (vs[i, 0] - ux)
-                    fb[0, i, 1] -= self.zeta * (vs[i, 1] - uy)
+                    ob[i, 0] -= self.zeta * (vs[i, 0] - ux)
+                    ob[i, 1] -= self.zeta * (vs[i, 1] - uy)
                 if sllod_acc:
-                    fb[0, i, 0] += m[i] * (A[0] * rx + A[1] * ry)
-                    fb[0, i, 1] += m[i] * (A[2] * rx + A[3] * ry)
+                    ob[i, 0] += m[i] * (A[0] * rx + A[1] * ry)
+                    ob[i, 1] += m[i] * (A[2] * rx + A[3] * ry)
         if rdrag:
             for i in range(n):
-                fb[0, i, 2] -= self.zeta_r * ws[i]
+                ob[i, 2] -= self.zeta_r * ws[i]
         if self.use_ext:
             for i in range(n):
-                fb[0, i, 0] += ef[i, 0]
-                fb[0, i, 1] += ef[i, 1]
-                fb[0, i, 2] += et[i]
+                ob[i, 0] += ef[i, 0]
+                ob[i, 1] += ef[i, 1]
+                ob[i, 2] += et[i]
         if errbuf[0] != 0.0:
             self.err_info = (int(errbuf[1]), int(errbuf[2]), errbuf[3])
             return ERR_OVERLAP
@@ -885,12 +948,15 @@ cdef class Engine:
         cdef double[::1] im = None
         cdef double[::1] iI = None
         cdef double[:, :, ::1] fb
+        cdef double[:, ::1] ob = self.obuf
+        cdef double fx, fy, tz
         cdef unsigned char[::1] mob = self.mobile
         cdef double[:, ::1] x0 = self.x0
-        cdef double Dn[4]
         cdef double Dn1[4]
-        cdef double Dd[4]
-        cdef double g[3]
+        cdef double Vh[4]
+        cdef double Vw[4]
+        cdef double Lw[4]
+        cdef double Aw[4]
         cdef double rx, ry, bad
         cdef bint rot = self.friction or self.use_ext
         cdef bint walls = self.use_walls
@@ -907,46 +973,58 @@ cdef class Engine:
             # kick (half) + drift
             for i in range(n):
                 if mob[i]:
-                    v[i, 0] += hdt * fb[0, i, 0] * im[i]
-                    v[i, 1] += hdt * fb[0, i, 1] * im[i]
+                    fx = fb[0, i, 0]
+                    fy = fb[0, i, 1]
+                    tz = fb[0, i, 2]
+                    if self.have_onebody:
+                        fx += ob[i, 0]
+                        fy += ob[i, 1]
+                        tz += ob[i, 2]
+                    v[i, 0] += hdt * fx * im[i]
+                    v[i, 1] += hdt * fy * im[i]
                     p[i, 0] += dt * v[i, 0]
                     p[i, 1] += dt * v[i, 1]
                     if rot:
-                        w[i] += hdt * fb[0, i, 2] * iI[i]
+                        w[i] += hdt * tz * iI[i]
                         th[i] += dt * w[i]
-            if walls:
-                self._D(self.t, Dn)
             self.t += dt
             self.step_count += 1
             self._update_cell(self.t, 1)
             if walls:
                 self._D(self.t, Dn1)
-                self._g(self.t, g)
-                for k in range(4):
-                    Dd[k] = g[1] * self.E[k]
+                self._rates(self.t, 1, Vh, Lw, Aw)
+                self._rates(self.t, 2 if pred else 1, Vw, Lw, Aw)
                 for i in range(n):
                     if not mob[i]:
                         rx = x0[i, 0] - self.rrefx
                         ry = x0[i, 1] - self.rrefy
                         p[i, 0] = self.rrefx + Dn1[0] * rx + Dn1[1] * ry
                         p[i, 1] = self.rrefy + Dn1[2] * rx + Dn1[3] * ry
-                        # mid-step velocity for the history, exact velocity for dashpots
-                        v[i, 0] = ((Dn1[0] - Dn[0]) * rx + (Dn1[1] - Dn[1]) * ry) / dt
-                        v[i, 1] = ((Dn1[2] - Dn[2]) * rx + (Dn1[3] - Dn[3]) * ry) / dt
-                        vp[i, 0] = Dd[0] * rx + Dd[1] * ry
-                        vp[i, 1] = Dd[2] * rx + Dd[3] * ry
+                        # half-step velocity for the history, predicted one for dashpots
+                        v[i, 0] = Vh[0] * rx + Vh[1] * ry
+                        v[i, 1] = Vh[2] * rx + Vh[3] * ry
+                        vp[i, 0] = Vw[0] * rx + Vw[1] * ry
+                        vp[i, 1] = Vw[2] * rx + Vw[3] * ry
                         w[i] = 0.0
                         wp[i] = 0.0
-            if self._needs_rebuild():
+            if (self.rebuild_every > 0 and self.step_count % self.rebuild_every == 0) \
+                    or self._needs_rebuild():
                 self.build()
             if pred:
                 # predicted full-step velocity v_{n+1} ~ v_{n+1/2} + dt/2 a_n for dashpots
                 for i in range(n):
                     if mob[i]:
-                        vp[i, 0] = v[i, 0] + hdt * fb[0, i, 0] * im[i]
-                        vp[i, 1] = v[i, 1] + hdt * fb[0, i, 1] * im[i]
+                        fx = fb[0, i, 0]
+                        fy = fb[0, i, 1]
+                        tz = fb[0, i, 2]
+                        if self.have_onebody:
+                            fx += ob[i, 0]
+                            fy += ob[i, 1]
+                            tz += ob[i, 2]
+                        vp[i, 0] = v[i, 0] + hdt * fx * im[i]
+                        vp[i, 1] = v[i, 1] + hdt * fy * im[i]
                         if rot:
-                            wp[i] = w[i] + hdt * fb[0, i, 2] * iI[i]
+                            wp[i] = w[i] + hdt * tz * iI[i]
             code = self._forces(True, pred)
             if code != 0:
                 return code, st + 1
@@ -954,10 +1032,17 @@ cdef class Engine:
             bad = 0.0
             for i in range(n):
                 if mob[i]:
-                    v[i, 0] += hdt * fb[0, i, 0] * im[i]
-                    v[i, 1] += hdt * fb[0, i, 1] * im[i]
+                    fx = fb[0, i, 0]
+                    fy = fb[0, i, 1]
+                    tz = fb[0, i, 2]
+                    if self.have_onebody:
+                        fx += ob[i, 0]
+                        fy += ob[i, 1]
+                        tz += ob[i, 2]
+                    v[i, 0] += hdt * fx * im[i]
+                    v[i, 1] += hdt * fy * im[i]
                     if rot:
-                        w[i] += hdt * fb[0, i, 2] * iI[i]
+                        w[i] += hdt * tz * iI[i]
                     bad += v[i, 0] * 0.0 + v[i, 1] * 0.0
                 elif walls:
                     v[i, 0] = vp[i, 0]
@@ -1002,6 +1087,11 @@ cdef class Engine:
     property forces:
         def __get__(self):
             return np.asarray(self.fbuf)[0, :, :2]
+
+    property onebody:
+        """One-body forces and torques (N, 3) of the last evaluation: drag, SLLOD, loads."""
+        def __get__(self):
+            return np.asarray(self.obuf)
 
     property torques:
         def __get__(self):
@@ -1112,6 +1202,7 @@ cdef class Engine:
             ext_force=np.array(self.ext_force), ext_torque=np.array(self.ext_torque),
             use_ext=bool(self.use_ext), use_walls=bool(self.use_walls),
             forces=np.array(self.forces), torques=np.array(self.torques),
+            onebody=np.array(self.obuf), have_onebody=bool(self.have_onebody),
             href=Href, pbc=np.array([self.pbcx, self.pbcy]),
             gkind=int(self.gkind), gamp=float(self.gamp), gomega=float(self.gomega),
             gphase=float(self.gphase),
@@ -1149,6 +1240,8 @@ cdef class Engine:
         self.step_count = int(d["step_count"])
         self.nbuilds = int(d["nbuilds"])
         self.set_forces(d["forces"], d["torques"])
+        self.obuf[...] = d["onebody"]
+        self.have_onebody = bool(d["have_onebody"])
         self.set_pairs(d["pair_i"], d["pair_j"], d["pair_image"], d["pair_s"], d["pair_state"])
         self.set_build_state(d["pos_build"], d["h_build"], d["h_prev"])
         self.list_valid = bool(d["list_valid"])

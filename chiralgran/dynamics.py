@@ -125,7 +125,9 @@ class DrivenDynamics(MolecularDynamics):
             eng.omega[walls] = 0.0
         self._set_loads()
         if affine_start and eng.t == 0.0 and self.drive.sllod:
-            L = self.drive.velocity_gradient(0.0)
+            # central-difference rate of the drive: Verlet then moves the affine state
+            # exactly with the cell (docs/model.md, "Time integration")
+            L = eng.velocity_gradient(0)
             eng.vel[~walls] += (eng.pos[~walls] - rref) @ L.T
         # initial forces (full-step velocities, committed history)
         self._initial_forces()
@@ -284,7 +286,7 @@ class DrivenDynamics(MolecularDynamics):
         _, _, Href = eng.get_cell()
         if eng.cell_follows_drive:
             Href_new = np.linalg.solve(D, F @ D @ Href)
-            L = Dd @ np.linalg.inv(D) if self.drive.sllod else np.zeros((2, 2))
+            L = eng.velocity_gradient(0) if self.drive.sllod else np.zeros((2, 2))
         else:
             Href_new = F @ Href
             L = np.zeros((2, 2))
@@ -302,3 +304,16 @@ class DrivenDynamics(MolecularDynamics):
         self._initial_forces()
         self._pull()
         return F
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint(self, path, extra=None):
+        """Write a restart file with the complete state (see :mod:`chiralgran.checkpoint`)."""
+        from .checkpoint import save_checkpoint
+        return save_checkpoint(path, self, extra)
+
+    @classmethod
+    def from_checkpoint(cls, path, **kwargs):
+        """Resume a run from ``path``; it continues bit for bit.  ``kwargs`` as in
+        ``__init__`` (trajectory, logfile, ...)."""
+        from .checkpoint import load_dynamics
+        return load_dynamics(path, cls=cls, **kwargs)

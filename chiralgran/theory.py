@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["reduced_mass", "damping_ratio", "restitution", "contact_time",
-           "critical_timestep", "odd_modulus_prediction"]
+           "critical_timestep", "odd_modulus_prediction", "ODD_SIGN"]
 
 
 def reduced_mass(m1, m2):
@@ -48,6 +48,22 @@ def critical_timestep(kn, kt, m_min, r_min, coordination=6):
     return float(2.0 / np.sqrt(w2))
 
 
-def odd_modulus_prediction(mu, eps, G, spinning=True):
-    """Heuristic of the paper (Eq. 4): K^o = mu (1 - eps) G when Omega != 0, else 0."""
-    return mu * (1.0 - eps) * G if spinning else 0.0
+def odd_modulus_prediction(mu, eps, G, spinning=True, Omega=None):
+    """Heuristic of the paper (Eq. 4): |K^o| = mu (1 - |eps|) G when Omega != 0, else 0.
+
+    Sign convention (measured, docs/validation.md): with K^o = (C23 - C32)/2 in the basis
+    of :mod:`chiralgran.strain` and angles counterclockwise positive, a clockwise spin
+    (Omega < 0, which eps > 0 gives) goes with K^o > 0, as in the paper (eps = 0.6:
+    clockwise spin and K^o ~ +0.4 G).  With ``Omega`` given, the prediction carries that
+    sign (+ for Omega < 0, - for Omega > 0); without it, the magnitude is returned.
+    """
+    if not spinning:
+        return 0.0
+    mag = mu * (1.0 - abs(eps)) * G   # mirror symmetry: eps -> -eps flips the sign only
+    if Omega is None:
+        return mag
+    return mag * ODD_SIGN * (-1.0 if Omega > 0 else 1.0)
+
+
+#: sign of K^o for a clockwise spin (Omega < 0)
+ODD_SIGN = 1.0

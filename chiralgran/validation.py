@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["check_atoms", "check_positive", "check_finite"]
+__all__ = ["check_atoms", "check_positive", "check_finite", "check_overlaps"]
 
 
 def check_finite(name, value):
@@ -26,13 +26,13 @@ def check_positive(name, value, allow_zero=True):
     return v
 
 
-def check_atoms(atoms, max_overlap=0.5):
+def check_atoms(atoms, max_overlap=None):
     """Validate an ``Atoms`` object as a disc packing.
 
     Checks: positions in the plane (z = 0) and finite; ``radii`` present, finite, > 0;
-    masses > 0; velocities, angles, angular velocities finite; no pair overlaps deeper
-    than ``max_overlap`` times the smaller radius (checked on small systems and by the
-    engine at run time).
+    masses > 0; velocities, angles, angular velocities finite; a finite cell with positive
+    area; and, when ``max_overlap`` is given, no pair overlapping deeper than
+    ``max_overlap`` times the smaller radius (:func:`check_overlaps`).
     """
     n = len(atoms)
     if n == 0:
@@ -49,7 +49,8 @@ def check_atoms(atoms, max_overlap=0.5):
     if r.shape != (n,) or np.any(r <= 0):
         i = int(np.argmin(r)) if r.shape == (n,) else 0
         raise ValueError(f"radii must be > 0 with shape ({n},); particle {i} has radius "
-                         f"{r.reshape(-1)[i]!r}")
+                         f"{r.reshape(-1)[i]!r}: set atoms.set_array('radii', r) with every "
+                         "r > 0")
     m = check_finite("masses", atoms.get_masses())
     if np.any(m <= 0):
         i = int(np.argmin(m))
@@ -62,6 +63,59 @@ def check_atoms(atoms, max_overlap=0.5):
     for key in ("angles", "angular_velocities"):
         if key in atoms.arrays:
             check_finite(key, atoms.arrays[key])
-    if not (np.all(np.isfinite(atoms.cell.array)) and atoms.cell.array[0, 0] > 0):
-        raise ValueError(f"invalid cell {atoms.cell.array.tolist()}")
+    cell = check_finite("cell", atoms.cell.array)
+    if not (cell[0, 0] > 0 and np.linalg.det(cell[:2, :2]) > 0):
+        raise ValueError(f"invalid cell {cell.tolist()}: the first two cell vectors (rows) must "
+                         "span a positive area with a_1 along +x, e.g. cell = (Lx, Ly)")
+    if max_overlap is not None:
+        check_overlaps(atoms, max_overlap)
     return True
+
+
+def check_overlaps(atoms, max_overlap=0.5):
+    """Raise ValueError if two discs overlap by more than ``max_overlap`` times the smaller
+    radius (minimum image in periodic directions, any cell tilt).  Returns the largest
+    relative overlap found (0 if none).
+
+    Pairs come from a ``scipy.spatial.cKDTree`` on the positions wrapped into the cell and
+    their eight periodic images, so the check costs O(N log N).
+    """
+    from scipy.spatial import cKDTree
+
+    max_overlap = check_positive("max_overlap", max_overlap)
+    n = len(atoms)
+    if n < 2:
+        return 0.0
+    pos = atoms.positions[:, :2]
+    r = np.asarray(atoms.arrays["radii"], float)
+    H = atoms.cell.array[:2, :2]                     # rows = cell vectors
+    pbc = [bool(p) for p in atoms.pbc[:2]]
+    frac = np.linalg.solve(H.T, pos.T).T
+    for ax in range(2):
+        if pbc[ax]:
+            frac[:, ax] -= np.floor(frac[:, ax])
+    base = frac @ H
+    shifts = [(sx, sy) for sx in ((-1, 0, 1) if pbc[0] else (0,))
+              for sy in ((-1, 0, 1) if pbc[1] else (0,))]
+    ext = np.concatenate([(frac + s) @ H for s in shifts])
+    owner = np.tile(np.arange(n), len(shifts))
+    d = cKDTree(base).sparse_distance_matrix(cKDTree(ext), 2.0 * float(r.max()),
+                                             output_type="ndarray")
+    i, k, dist = d["i"], d["j"], d["v"]
+    j = owner[k]
+    keep = i < j
+    i, j, dist = i[keep], j[keep], dist[keep]
+    if len(i) == 0:
+        return 0.0
+    rel = (r[i] + r[j] - dist) / np.minimum(r[i], r[j])
+    w = int(np.argmax(rel))
+    if rel[w] > max_overlap:
+        a, b = int(i[w]), int(j[w])
+        raise ValueError(
+            f"initial overlap too deep: particles {a} and {b} overlap by "
+            f"{r[a] + r[b] - dist[w]:.4g} = {rel[w]:.3g} x the smaller radius, more than the "
+            f"allowed {max_overlap:g}; {int(np.sum(rel > max_overlap))} pair(s) exceed it. "
+            "Lower the packing fraction, enlarge the cell or relax the packing first "
+            "(e.g. frictionless FIRE), or pass a larger limit (DrivenDynamics(..., "
+            "initial_overlap=...), check_atoms(atoms, max_overlap=...)) if this is intended")
+    return float(max(rel.max(), 0.0))

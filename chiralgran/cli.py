@@ -1,0 +1,208 @@
+"""``chiralgran`` command line.
+
+Subcommands: ``moduli`` (elastic tensor of a driven lattice, chiral vs passive),
+``demo`` (emergent spin of a driven chiral lattice), and stubs ``run``, ``view``,
+``info``, ``resume`` to be filled in.  Each subcommand registers itself through a
+``_add_<name>(subparsers)`` function that sets ``func``; add new ones to ``COMMANDS``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import warnings
+
+__all__ = ["main", "build_parser", "DEFAULT_SCENE"]
+
+#: the documented default scene of ``chiralgran moduli`` (docs/validation.md)
+DEFAULT_SCENE = dict(eps=0.6, mu=1.0, kn=1.0, kt=10.0, zeta_n=1.0, zeta_t=0.5, phi=0.92,
+                     nx=16, ny=16, amplitude=1e-3, period=1.0, dt=0.01, step=1e-5, nsteps=4,
+                     relax=50, average=50, equilibrate=100, nblocks=5, passive_eps=0.0)
+
+
+def _scene_args(p, defaults=DEFAULT_SCENE):
+    d = defaults
+    g = p.add_argument_group("scene (triangular lattice, bonds along x; SM parameters)")
+    g.add_argument("--eps", type=float, default=d["eps"], help="chirality (default %(default)s)")
+    g.add_argument("--mu", type=float, default=d["mu"], help="friction coefficient")
+    g.add_argument("--kn", type=float, default=d["kn"], help="normal spring")
+    g.add_argument("--kt", type=float, default=d["kt"], help="tangential spring")
+    g.add_argument("--zeta-n", type=float, default=d["zeta_n"], help="normal dashpot")
+    g.add_argument("--zeta-t", type=float, default=d["zeta_t"], help="tangential dashpot")
+    g.add_argument("--zeta", type=float, default=0.0, help="translational substrate drag")
+    g.add_argument("--zeta-r", type=float, default=0.0, help="rotational substrate drag")
+    g.add_argument("--phi", type=float, default=d["phi"], help="packing fraction")
+    g.add_argument("--nx", type=int, default=d["nx"], help="discs per row")
+    g.add_argument("--ny", type=int, default=d["ny"], help="rows (even)")
+    g.add_argument("--amplitude", type=float, default=d["amplitude"], help="drive gamma_d")
+    g.add_argument("--period", type=float, default=d["period"], help="drive period T_d")
+    g.add_argument("--dt", type=float, default=d["dt"], help="time step")
+    g.add_argument("--equilibrate", type=int, default=d["equilibrate"],
+                   help="periods driven before measuring (default %(default)s)")
+    g.add_argument("--threads", type=int, default=None, help="OpenMP threads")
+    g.add_argument("--quiet", action="store_true", help="no progress bar, less output")
+
+
+def _scene(args, eps):
+    from .measure import lattice_scene
+    return lattice_scene(args.nx, args.ny, phi=args.phi, eps=eps, mu=args.mu, kt=args.kt,
+                         kn=args.kn, zeta_n=args.zeta_n, zeta_t=args.zeta_t, zeta=args.zeta,
+                         zeta_r=args.zeta_r, nthreads=args.threads)
+
+
+def _progress_on(args):
+    return (not args.quiet) and sys.stderr.isatty()
+
+
+# ---------------------------------------------------------------------- moduli
+def _add_moduli(sub):
+    d = DEFAULT_SCENE
+    p = sub.add_parser(
+        "moduli", help="elastic tensor C of a driven lattice (Fig. 2b), chiral vs passive",
+        description="Measure the time-averaged elastic tensor by quasistatic step strains "
+        "on top of the oscillatory drive (chiralgran.measure.ElasticTensor), for the chiral "
+        "system and the passive eps=0 one; print C with errors and Ko/G against mu(1-eps), "
+        "write stress_strain.png and moduli.json.  With no arguments: the default scene "
+        "of docs/validation.md.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    _scene_args(p)
+    g = p.add_argument_group("protocol")
+    g.add_argument("--step", type=float, default=d["step"], help="strain step size")
+    g.add_argument("--nsteps", type=int, default=d["nsteps"], help="steps per mode")
+    g.add_argument("--alternate", action="store_true", help="levels +1,-1,+2,-2,...")
+    g.add_argument("--relax", type=int, default=d["relax"], help="periods after each step")
+    g.add_argument("--average", type=int, default=d["average"], help="periods averaged")
+    g.add_argument("--nblocks", type=int, default=d["nblocks"], help="blocks for errors")
+    g.add_argument("--modes", default="0123", help="basis strains to apply (digits 0-3)")
+    g.add_argument("--passive-eps", type=float, default=d["passive_eps"],
+                   help="chirality of the passive comparison")
+    g.add_argument("--no-passive", action="store_true", help="skip the passive run")
+    o = p.add_argument_group("output")
+    o.add_argument("--json", action="store_true", help="print the JSON to stdout")
+    o.add_argument("--out", default="moduli_out", help="output directory")
+    o.add_argument("--no-figure", action="store_true", help="do not write the PNG")
+    p.set_defaults(func=cmd_moduli)
+
+
+def _measure(args, eps):
+    from .measure import ElasticTensor
+    et = ElasticTensor(amplitude=args.amplitude, period=args.period, dt=args.dt,
+                       step=args.step, nsteps=args.nsteps, alternate=args.alternate,
+                       relax=args.relax, average=args.average, equilibrate=args.equilibrate,
+                       nblocks=args.nblocks, modes=tuple(int(c) for c in args.modes),
+                       progress=_progress_on(args))
+    return et.compute(_scene(args, eps))
+
+
+def cmd_moduli(args):
+    from .results import plot_stress_strain, to_json, write_json
+    t0 = time.perf_counter()
+    caught = []
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        chiral = _measure(args, args.eps)
+        passive = None if args.no_passive else _measure(args, args.passive_eps)
+        caught = list(w)
+    data = chiral.to_dict()
+    data["cli"] = {k: v for k, v in vars(args).items() if k != "func"}
+    if passive is not None:
+        data["passive"] = passive.to_dict()
+    data["warnings"] = [str(x.message) for x in caught]
+    data["total_wall_time"] = time.perf_counter() - t0
+    os.makedirs(args.out, exist_ok=True)
+    jpath = write_json(data, os.path.join(args.out, "moduli.json"))
+    fig = None
+    if not args.no_figure and 3 in chiral.modes:
+        res, lab = [chiral], [f"chiral eps={args.eps:g}"]
+        if passive is not None:
+            res.append(passive)
+            lab.append(f"passive eps={args.passive_eps:g}")
+        fig = plot_stress_strain(res, lab, os.path.join(args.out, "stress_strain.png"),
+                                 title=f"{chiral.n_particles} discs, phi={args.phi:g}, "
+                                 f"kt={args.kt:g}, gamma_d={args.amplitude:g}")
+    if args.json:
+        print(to_json(data))
+        return 0
+    for name, r in (("chiral", chiral), ("passive", passive)):
+        if r is None:
+            continue
+        print(f"== {name}: eps={r.parameters['eps']:g}, N={r.n_particles}, "
+              f"{r.wall_time:.1f} s")
+        print(r.summary())
+    for x in caught:
+        print(f"warning: {x.message}", file=sys.stderr)
+    if not args.quiet:
+        print(f"wrote {jpath}" + (f" and {fig}" if fig else "") +
+              f" ({data['total_wall_time']:.1f} s)")
+    return 0
+
+
+# ---------------------------------------------------------------------- demo
+def _add_demo(sub):
+    p = sub.add_parser("demo", help="drive a chiral lattice and print the emergent spin",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    _scene_args(p, dict(DEFAULT_SCENE, nx=16, ny=16))
+    p.add_argument("--average", type=int, default=100, help="periods measured")
+    p.set_defaults(func=cmd_demo)
+
+
+def cmd_demo(args):
+    from .measure import EmergentSpin
+    sp = EmergentSpin(amplitude=args.amplitude, period=args.period, dt=args.dt,
+                      equilibrate=args.equilibrate, average=args.average,
+                      progress=_progress_on(args)).compute(_scene(args, args.eps))
+    sense = "clockwise" if sp.mean < 0 else "counterclockwise"
+    print(f"emergent spin Omega = {sp.mean:+.5e} ± {sp.mean_err:.1e} rad/time ({sense}; "
+          f"{sp.mean * args.period / (2 * 3.141592653589793):+.3e} turns per period), "
+          f"particle std {sp.std:.2e}")
+    if not args.quiet:
+        y, om, cnt = sp.layer_profile()
+        print("layer profile (y, Omega):")
+        for yy, oo in zip(y, om):
+            print(f"  {yy:8.3f}  {oo:+.5e}")
+    return 0
+
+
+# ---------------------------------------------------------------------- stubs
+def _stub(name, helptext):
+    def add(sub):
+        p = sub.add_parser(name, help=f"{helptext} (not implemented yet)")
+        p.set_defaults(func=lambda args: _not_implemented(name))
+    return add
+
+
+def _not_implemented(name):
+    print(f"chiralgran {name}: not implemented yet", file=sys.stderr)
+    return 2
+
+
+COMMANDS = [_add_moduli, _add_demo,
+            _stub("run", "run a simulation from a config file"),
+            _stub("view", "view a trajectory"),
+            _stub("info", "describe a trajectory or checkpoint"),
+            _stub("resume", "resume a run from a checkpoint")]
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="chiralgran", description="Driven 2D granular matter with chiral friction.")
+    from . import __version__
+    parser.add_argument("--version", action="version", version=f"chiralgran {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in COMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 1
+    return args.func(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

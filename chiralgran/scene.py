@@ -1,0 +1,171 @@
+"""TOML scene files for ``chiralgran run`` (schema in docs/data.md).
+
+:func:`load_scene` reads and validates a file and returns a plain dict with every default
+filled in; :func:`build_scene` turns it into a :class:`~chiralgran.DrivenDynamics`.
+Errors are :class:`SceneError` naming the bad key, e.g.
+``unknown key 'scene.drive.amplitud' (did you mean 'amplitude'?)``.
+"""
+from __future__ import annotations
+
+import difflib
+import os
+
+try:                                    # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:             # pragma: no cover - Python < 3.11
+    import tomli as tomllib
+
+__all__ = ["SceneError", "SCHEMA", "DRIVE_KEYS", "load_scene", "parse_scene", "build_scene"]
+
+_REQ = object()
+
+#: section -> key -> (type, default); _REQ marks required keys
+SCHEMA = {
+    "lattice": {"nx": (int, _REQ), "ny": (int, _REQ), "phi": (float, _REQ),
+                "radius": (float, 1.0), "density": (float, 1.0), "angle": (float, 0.0)},
+    "model": {"kn": (float, 1.0), "kt": (float, 10.0), "zeta_n": (float, 1.0),
+              "zeta_t": (float, 0.5), "mu": (float, 1.0), "eps": (float, 0.0),
+              "zeta": (float, 0.0), "zeta_r": (float, 0.0), "skin": (float, 0.3),
+              "nthreads": (int, None)},
+    "drive": {"type": (str, "none"), "amplitude": (float, None), "period": (float, None),
+              "phase": (float, None), "rate": (float, None), "thickness": (float, None)},
+    "run": {"dt": (float, _REQ), "steps": (int, _REQ), "scheme": (str, "verlet"),
+            "max_overlap": (float, 1.0), "check_timestep": (bool, True)},
+    "output": {"h5md": (str, None), "interval": (int, 100), "contacts": (bool, False),
+               "compression": (str, "gzip"), "checkpoint": (str, None),
+               "checkpoint_interval": (int, 1000), "extxyz": (str, None)},
+}
+
+#: drive type -> (required keys, optional keys with defaults)
+DRIVE_KEYS = {
+    "none": ((), {}),
+    "oscillatory": (("amplitude", "period"), {"phase": 0.0}),
+    "steady": (("rate",), {}),
+    "boundary": (("amplitude", "period"), {"thickness": None}),
+}
+
+
+class SceneError(ValueError):
+    """A scene file is malformed; the message names the key and the fix."""
+
+
+def _near(word, choices):
+    m = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {m[0]!r}?)" if m else ""
+
+
+def _coerce(where, typ, value):
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise SceneError(f"{where} must be true or false, got {value!r}")
+        return value
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SceneError(f"{where} must be an integer, got {value!r}")
+        return value
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SceneError(f"{where} must be a number, got {value!r}")
+        return float(value)
+    if not isinstance(value, str):
+        raise SceneError(f"{where} must be a string, got {value!r}")
+    return value
+
+
+def parse_scene(data, base_dir="."):
+    """Validate a scene dict (as read from TOML); returns it with defaults filled in.
+    Output paths are made absolute relative to ``base_dir`` (the scene file's folder)."""
+    if not isinstance(data, dict):
+        raise SceneError("a scene must be a TOML table")
+    for sec in data:
+        if sec not in SCHEMA:
+            raise SceneError(f"unknown section 'scene.{sec}'{_near(sec, SCHEMA)}; sections "
+                             f"are {', '.join(SCHEMA)}")
+    out = {}
+    for sec, keys in SCHEMA.items():
+        given = data.get(sec, {})
+        if not isinstance(given, dict):
+            raise SceneError(f"'scene.{sec}' must be a table ([{sec}]), got {given!r}")
+        for k in given:
+            if k not in keys:
+                raise SceneError(f"unknown key 'scene.{sec}.{k}'{_near(k, keys)}; [{sec}] takes "
+                                 f"{', '.join(keys)}")
+        sec_out = {}
+        for k, (typ, default) in keys.items():
+            where = f"scene.{sec}.{k}"
+            if k in given:
+                sec_out[k] = _coerce(where, typ, given[k])
+            elif default is _REQ:
+                raise SceneError(f"missing key '{where}': add `{k} = ...` to the [{sec}] "
+                                 "section")
+            else:
+                sec_out[k] = default
+        out[sec] = sec_out
+    # drive: keys depend on the type
+    drv = out["drive"]
+    kind = drv["type"]
+    if kind not in DRIVE_KEYS:
+        raise SceneError(f"scene.drive.type = {kind!r} is not a drive{_near(kind, DRIVE_KEYS)}; "
+                         f"choose one of {', '.join(DRIVE_KEYS)}")
+    req, opt = DRIVE_KEYS[kind]
+    allowed = set(req) | set(opt) | {"type"}
+    for k in data.get("drive", {}):
+        if k not in allowed:
+            raise SceneError(f"key 'scene.drive.{k}' does not apply to drive type {kind!r}, "
+                             f"which takes {', '.join(sorted(allowed - {'type'})) or 'no keys'}")
+    for k in req:
+        if drv[k] is None:
+            raise SceneError(f"missing key 'scene.drive.{k}': drive type {kind!r} needs "
+                             f"{', '.join(req)}")
+    for k, v in opt.items():
+        if drv[k] is None:
+            drv[k] = v
+    out["drive"] = {k: v for k, v in drv.items() if k in allowed}
+    # simple ranges (the library checks the physics)
+    for sec, k in (("run", "steps"), ("output", "interval"), ("output", "checkpoint_interval")):
+        if out[sec][k] < (0 if k == "steps" else 1):
+            raise SceneError(f"scene.{sec}.{k} must be {'>= 0' if k == 'steps' else '>= 1'}, "
+                             f"got {out[sec][k]}")
+    comp = out["output"]["compression"]
+    if comp not in ("gzip", "lzf", "none"):
+        raise SceneError(f"scene.output.compression must be 'gzip', 'lzf' or 'none', got {comp!r}")
+    for k in ("h5md", "checkpoint", "extxyz"):
+        if out["output"][k]:
+            out["output"][k] = os.path.abspath(os.path.join(base_dir, out["output"][k]))
+    return out
+
+
+def load_scene(path):
+    """Read and validate a TOML scene file."""
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise SceneError(f"scene file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path} is not valid TOML: {exc}") from exc
+    return parse_scene(data, os.path.dirname(os.path.abspath(path)))
+
+
+def make_drive(d):
+    from .checkpoint import drive_from_dict
+    return drive_from_dict(d)
+
+
+def build_scene(scene):
+    """(atoms, dyn) for a validated scene dict."""
+    from .build import triangular_lattice
+    from .calculator import ChiralGranular
+    from .dynamics import DrivenDynamics
+    lat, mod, run = scene["lattice"], scene["model"], scene["run"]
+    atoms = triangular_lattice(lat["nx"], lat["ny"], lat["phi"], radius=lat["radius"],
+                               density=lat["density"], angle=lat["angle"])
+    if scene["drive"]["type"] == "boundary":
+        atoms.pbc = (True, False, False)
+    params = {k: v for k, v in mod.items() if k != "nthreads"}
+    atoms.calc = ChiralGranular(**params, nthreads=mod["nthreads"])
+    dyn = DrivenDynamics(atoms, run["dt"], drive=make_drive(scene["drive"]),
+                         scheme=run["scheme"], max_overlap=run["max_overlap"],
+                         check_timestep=run["check_timestep"])
+    return atoms, dyn

@@ -1,0 +1,219 @@
+"""Quick-look pictures of disc packings: true radii, periodic cell, colour by a quantity.
+
+``render(atoms, color="spin")`` draws one frame on a matplotlib axis;
+``save_png(frames, "out.png", frame=-1)`` and ``save_animation(frames, "out.gif")`` write
+files (GIF through pillow, MP4 through ffmpeg when it is installed).
+
+Colour quantities (:data:`QUANTITIES`): ``spin`` (angular velocity), ``dangle``
+(angle change since the previous frame divided by the time between them, the emergent
+spin of the SM; the first frame falls back to ``spin``), ``angle``, ``force`` (|F|),
+``speed`` (|v|), ``radius``.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = ["QUANTITIES", "quantity", "render", "save_png", "save_animation", "load_frames"]
+
+QUANTITIES = {
+    "spin": "angular velocity",
+    "dangle": "angle change / time between frames",
+    "angle": "angle (rad)",
+    "force": "|force|",
+    "speed": "|velocity|",
+    "radius": "radius",
+}
+_DIVERGING = {"spin", "dangle", "angle"}
+
+
+def quantity(atoms, name, prev=None):
+    """Per-particle values of ``name`` (see :data:`QUANTITIES`) for ``atoms``."""
+    if name not in QUANTITIES:
+        import difflib
+        near = difflib.get_close_matches(str(name), QUANTITIES, n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise ValueError(f"unknown colour quantity {name!r}{hint}; choose one of "
+                         f"{', '.join(QUANTITIES)}")
+    n = len(atoms)
+    if name == "spin":
+        return np.asarray(atoms.arrays.get("angular_velocities", np.zeros(n)), float)
+    if name == "dangle":
+        if prev is None:
+            return quantity(atoms, "spin")
+        dt = float(atoms.info.get("time", 1.0)) - float(prev.info.get("time", 0.0))
+        dth = atoms.arrays["angles"] - prev.arrays["angles"]
+        return dth / dt if dt > 0 else dth
+    if name == "angle":
+        return np.asarray(atoms.arrays.get("angles", np.zeros(n)), float)
+    if name == "force":
+        res = getattr(atoms.calc, "results", {}) if atoms.calc is not None else {}
+        f = res.get("forces")
+        return np.zeros(n) if f is None else np.linalg.norm(np.asarray(f)[:, :2], axis=1)
+    if name == "speed":
+        return np.linalg.norm(atoms.get_velocities()[:, :2], axis=1)
+    return np.asarray(atoms.arrays["radii"], float)
+
+
+def _periodic_copies(atoms):
+    """Centres (wrapped into the cell) plus images of discs that cross the boundary."""
+    H = atoms.cell.array[:2, :2]            # rows = cell vectors
+    pos = atoms.positions[:, :2]
+    r = np.asarray(atoms.arrays["radii"], float)
+    pbc = atoms.pbc[:2]
+    frac = np.linalg.solve(H.T, pos.T).T
+    for ax in range(2):
+        if pbc[ax]:
+            frac[:, ax] -= np.floor(frac[:, ax])
+    # reach of a radius in fractional units along each axis
+    widths = np.abs(np.linalg.det(H)) / np.linalg.norm(H[::-1], axis=1)
+    reach = r[:, None] / widths[None, :]
+    idx, centres = [np.arange(len(pos))], [frac @ H]
+    for sx in (-1, 0, 1):
+        for sy in (-1, 0, 1):
+            if (sx, sy) == (0, 0) or (sx and not pbc[0]) or (sy and not pbc[1]):
+                continue
+            shift = np.array([sx, sy], float)
+            f2 = frac + shift
+            near = np.all((f2 > -reach) & (f2 < 1 + reach), axis=1)
+            if near.any():
+                idx.append(np.flatnonzero(near))
+                centres.append(f2[near] @ H)
+    idx = np.concatenate(idx)
+    return np.concatenate(centres), r[idx], idx
+
+
+def render(atoms, color="spin", prev=None, ax=None, cmap=None, vmin=None, vmax=None,
+           colorbar=True, title=None, images=True):
+    """Draw ``atoms`` as discs of their true radii on ``ax``; returns (ax, collection).
+
+    Periodic images of discs that cross a periodic boundary are drawn too and clipped to
+    the cell outline.  ``prev`` (the previous frame) is needed for ``color="dangle"``.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle, Polygon
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 6))
+    vals = quantity(atoms, color, prev)
+    if images:
+        centres, radii, idx = _periodic_copies(atoms)
+    else:
+        centres, radii, idx = atoms.positions[:, :2], atoms.arrays["radii"], np.arange(len(atoms))
+    if color in _DIVERGING and vmin is None and vmax is None:
+        m = float(np.max(np.abs(vals))) if len(vals) else 1.0
+        m = m if m > 0 else 1.0
+        vmin, vmax = -m, m
+    cmap = cmap or ("coolwarm" if color in _DIVERGING else "viridis")
+    coll = PatchCollection([Circle(c, rr) for c, rr in zip(centres, radii)], cmap=cmap,
+                           edgecolor="k", linewidth=0.3)
+    coll.set_array(vals[idx])
+    coll.set_clim(vmin, vmax)
+    ax.add_collection(coll)
+    H = atoms.cell.array[:2, :2]
+    corners = np.array([[0, 0], H[0], H[0] + H[1], H[1]])
+    outline = Polygon(corners, closed=True, fill=False, edgecolor="0.3", linewidth=1.0)
+    ax.add_patch(outline)
+    if images:
+        coll.set_clip_path(outline)
+    lo = np.minimum(corners.min(0), (centres - radii[:, None]).min(0))
+    hi = np.maximum(corners.max(0), (centres + radii[:, None]).max(0))
+    if images:
+        lo, hi = corners.min(0), corners.max(0)
+    pad = 0.02 * float(np.max(hi - lo))
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    if title is None:
+        t = atoms.info.get("time")
+        title = f"step {atoms.info.get('step', '?')}" + (f", t = {t:.4g}" if t is not None else "")
+    ax.set_title(title)
+    if colorbar:
+        ax.figure.colorbar(coll, ax=ax, label=QUANTITIES[color], shrink=0.8)
+    return ax, coll
+
+
+def load_frames(path, index=slice(None)):
+    """Frames from an H5MD trajectory, an extxyz/other ASE file, or a checkpoint."""
+    from .h5md import is_h5md, read_h5md
+    path = os.fspath(path)
+    if is_h5md(path):
+        return read_h5md(path, index)
+    if path.endswith((".ckpt", ".npz")):
+        from .checkpoint import load_dynamics
+        dyn = load_dynamics(path)
+        dyn.atoms.info.update(step=dyn.nsteps, time=dyn.get_time())
+        frames = [dyn.atoms]
+        return frames[index] if isinstance(index, slice) else frames[int(index)]
+    from ase.io import read
+    return read(path, index)
+
+
+def save_png(frames, out, frame=-1, color="spin", dpi=150, **kw):
+    """Render ``frames[frame]`` (with its predecessor for ``dangle``) to ``out``."""
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    frames = list(frames)
+    k = range(len(frames))[frame]
+    fig, ax = plt.subplots(figsize=(6, 6))
+    render(frames[k], color=color, prev=frames[k - 1] if k > 0 else None, ax=ax, **kw)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def _ffmpeg_available():
+    from matplotlib import animation
+    return animation.writers.is_available("ffmpeg")
+
+
+def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
+    """Animate ``frames`` to ``out``: ``.gif`` (pillow) or ``.mp4`` (ffmpeg)."""
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+    frames = list(frames)
+    if not frames:
+        raise ValueError("no frames to animate")
+    out = os.fspath(out)
+    if out.lower().endswith(".mp4"):
+        if not _ffmpeg_available():
+            raise RuntimeError("writing MP4 needs ffmpeg on the PATH (e.g. apt install ffmpeg "
+                               "or conda install ffmpeg); or write a .gif instead")
+        writer = animation.FFMpegWriter(fps=fps)
+    elif out.lower().endswith(".gif"):
+        writer = animation.PillowWriter(fps=fps)
+    else:
+        raise ValueError(f"animation file must end in .gif or .mp4, got {out!r}")
+    # fixed colour limits over the whole animation
+    vals = np.concatenate([quantity(f, color, frames[i - 1] if i else None)
+                           for i, f in enumerate(frames)])
+    if color in _DIVERGING:
+        m = float(np.max(np.abs(vals))) or 1.0
+        kw.setdefault("vmin", -m)
+        kw.setdefault("vmax", m)
+    else:
+        kw.setdefault("vmin", float(vals.min()))
+        kw.setdefault("vmax", float(vals.max()) if vals.max() > vals.min() else float(vals.min()) + 1)
+    fig, ax = plt.subplots(figsize=(6, 6))
+    cmap = kw.pop("cmap", None) or ("coolwarm" if color in _DIVERGING else "viridis")
+    sm = plt.cm.ScalarMappable(norm=matplotlib.colors.Normalize(kw["vmin"], kw["vmax"]),
+                               cmap=cmap)
+    fig.colorbar(sm, ax=ax, label=QUANTITIES[color], shrink=0.8)
+
+    def draw(i):
+        ax.clear()
+        render(frames[i], color=color, prev=frames[i - 1] if i else None, ax=ax,
+               colorbar=False, cmap=cmap, **kw)
+        return ax.collections
+
+    anim = animation.FuncAnimation(fig, draw, frames=len(frames), blit=False)
+    anim.save(out, writer=writer, dpi=dpi)
+    plt.close(fig)
+    return out

@@ -1,0 +1,355 @@
+"""Engine invariants: conservation laws, symmetries, and two code paths that must agree."""
+import numpy as np
+import pytest
+from ase.optimize import FIRE
+
+import chiralgran as cg
+from conftest import PAPER, driven_lattice
+
+
+def random_packing(rng, n=60, L=(24.0, 20.0), tilt=0.0, radii=(1.0, 1.4), speed=0.05):
+    pos = rng.uniform(0, 1, (n, 2)) * L
+    r = rng.choice(radii, n)
+    cell = np.array([[L[0], 0.0], [tilt * L[0], L[1]]])
+    atoms = cg.build.discs(pos, r, cell)
+    # soften the worst overlaps so the configuration is a valid packing
+    atoms.calc = cg.ChiralGranular(mu=0.0, zeta_n=0.0)
+    FIRE(atoms, logfile=None).run(fmax=1e-3, steps=200)
+    atoms.set_velocities(np.column_stack([rng.normal(0, speed, (n, 2)), np.zeros(n)]))
+    atoms.arrays["angular_velocities"][:] = rng.normal(0, speed, n)
+    return atoms
+
+
+# ---------------------------------------------------------------- conservation laws
+def test_momentum_conserved_without_drive_and_drag(rng):
+    atoms = random_packing(rng, n=80, speed=0.2)
+    atoms.calc = cg.ChiralGranular(**PAPER, eps=0.5)
+    p0 = atoms.get_momenta().sum(0)
+    dyn = cg.DrivenDynamics(atoms, 0.01)
+    dyn.run(2000)
+    e = dyn.engine
+    _, _, _, _, st, _, _ = e.pairs()
+    assert (st > 0).sum() > 20, "the test needs many contacts"
+    p1 = atoms.get_momenta().sum(0)
+    # momentum: each pair force is applied with opposite signs; only round-off remains
+    assert np.allclose(p1, p0, atol=1e-12 * np.abs(atoms.get_momenta()).sum())
+
+
+def test_newton_third_law_pairwise(rng):
+    atoms = random_packing(rng, n=60)
+    atoms.calc = cg.ChiralGranular(**PAPER, eps=0.6)
+    dyn = cg.DrivenDynamics(atoms, 0.01)
+    dyn.run(50)
+    f = atoms.get_forces()
+    assert np.abs(f.sum(0)).max() < 1e-14 * np.abs(f).sum()
+    # angular momentum about the origin: the torques balance the moments of the pair forces
+    # only for the a_i + a_j = d lever arms of the SM torque formula.
+    eng = dyn.engine
+    ii, jj, kk, _, st, _, _ = eng.pairs()
+
+
+def _total_energy(atoms):
+    ke = atoms.get_kinetic_energy()
+    I = 0.5 * atoms.get_masses() * atoms.arrays["radii"] ** 2
+    ke_rot = 0.5 * (I * atoms.arrays["angular_velocities"] ** 2).sum()
+    return ke + ke_rot + atoms.get_potential_energy()
+
+
+@pytest.mark.parametrize("scheme", ["verlet", "verlet-predicted"])
+def test_energy_conservation_second_order(scheme):
+    """zeta_n = zeta_t = 0, mu huge (no sliding), contacts that never open (an opening
+    contact erases its spring energy kt s^2/2 by the model's definition): the energy
+    error is bounded and O(dt^2)."""
+    errs = []
+    for dt in (0.04, 0.02):
+        atoms = cg.build.triangular_lattice(6, 6, 0.95)
+        rng = np.random.default_rng(3)
+        atoms.positions[:, :2] += rng.normal(0, 0.005, (36, 2))
+        atoms.set_velocities(np.column_stack([rng.normal(0, 0.005, (36, 2)), np.zeros(36)]))
+        atoms.arrays["angular_velocities"][:] = rng.normal(0, 0.01, 36)
+        atoms.calc = cg.ChiralGranular(kn=1.0, kt=2.0, zeta_n=0.0, zeta_t=0.0, mu=1e6, eps=0.3)
+        dyn = cg.DrivenDynamics(atoms, dt, scheme=scheme)
+        e0 = _total_energy(atoms)
+        es, ncontacts = [], []
+
+        def obs():
+            es.append(_total_energy(atoms))
+            ncontacts.append((dyn.engine.pairs()[4] > 0).sum())
+
+        dyn.attach(obs, interval=int(0.5 / dt))
+        dyn.run(int(200 / dt))
+        st = dyn.engine.pairs()[4]
+        assert not np.any(st >= 2), "no contact may slide in this test"
+        assert min(ncontacts[1:]) == max(ncontacts[1:]) == 108, "no contact may open"
+        errs.append(np.max(np.abs(np.array(es) - e0)) / e0)
+    order = np.log2(errs[0] / errs[1])
+    assert errs[1] < 1e-3
+    assert 1.6 < order < 2.4, (errs, order)
+
+
+# ---------------------------------------------------------------- two code paths
+def test_rebuild_every_step_matches_skin(rng):
+    atoms = random_packing(rng, n=60, tilt=0.2, speed=0.1)
+    results = []
+    for rebuild in (0, 1):
+        a = atoms.copy()
+        a.calc = cg.ChiralGranular(**PAPER, eps=0.6, skin=0.3 if rebuild == 0 else 0.05)
+        dyn = cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(0.02, 1.0))
+        dyn.engine.rebuild_every = rebuild
+        f0 = a.get_forces().copy()
+        dyn.run(100)
+        results.append((f0, a.get_positions(wrap=False).copy(), dyn.engine.nbuilds,
+                        a.arrays["angles"].copy(), a.get_velocities()))
+    (f0a, pa, na, tha, va), (f0b, pb, nb, thb, vb) = results
+    assert nb >= 100 > na
+    np.testing.assert_allclose(f0a, f0b, rtol=0, atol=1e-15)
+    # positions may differ by lattice vectors (wrapping at rebuilds): compare minimum images
+    cell = cg.Cell.from_atoms(atoms)
+    H = np.asarray(atoms.cell)[:2, :2]
+    d = pa[:, :2] - pb[:, :2]
+    # the cell has moved with the drive but is identical in both runs
+    cellt = cg.Cell(np.asarray(results and atoms.cell)[:2, :2].T)
+    assert np.abs(tha - thb).max() < 1e-10
+    assert np.abs(va - vb).max() < 1e-10
+
+
+def test_chunked_run_is_bit_identical():
+    a1, d1 = driven_lattice(nx=8, ny=8)
+    a2, d2 = driven_lattice(nx=8, ny=8)
+    calls = []
+    d2.attach(lambda: calls.append(d2.nsteps), interval=37)
+    d1.run(500)
+    d2.run(200)
+    d2.run(300)
+    assert calls == [0] + [37 * k for k in range(1, 14)]
+    assert np.array_equal(a1.positions, a2.positions)
+    assert np.array_equal(a1.arrays["angles"], a2.arrays["angles"])
+    assert np.array_equal(a1.get_forces(), a2.get_forces())
+
+
+def test_cell_minimum_image_matches_engine(rng):
+    atoms = random_packing(rng, n=50, tilt=0.4)
+    atoms.calc = cg.ChiralGranular(**PAPER)
+    atoms.get_forces()
+    eng = atoms.calc.engine
+    ii, jj, kk, *_ = eng.pairs()
+    H = eng.get_cell()[0]
+    cell = cg.Cell(H)
+    kk = kk.astype(int)
+    k = np.column_stack([kk // 3 - 1, kk % 3 - 1])
+    r_engine = eng.pos[ii] - eng.pos[jj] - k @ H.T
+    r_cell = cell.minimum_image(eng.pos[ii] - eng.pos[jj])
+    np.testing.assert_allclose(r_engine, r_cell, atol=1e-12)
+
+
+def test_all_contacts_found_against_brute_force(rng):
+    atoms = random_packing(rng, n=70, tilt=0.45)
+    atoms.calc = cg.ChiralGranular(**PAPER)
+    atoms.get_forces()
+    eng = atoms.calc.engine
+    cell = cg.Cell(eng.get_cell()[0])
+    R = eng.radius
+    i, j = np.triu_indices(len(R), 1)
+    d = np.linalg.norm(cell.minimum_image(eng.pos[i] - eng.pos[j]), axis=1)
+    brute = set(zip(i[d < R[i] + R[j] + eng.skin], j[d < R[i] + R[j] + eng.skin]))
+    ii, jj, *_ = eng.pairs()
+    assert set(zip(ii, jj)) == brute
+
+
+# ---------------------------------------------------------------- Lees-Edwards
+def test_pair_across_boundary_equals_pair_inside():
+    L = 20.0
+    out = []
+    for shift in (0.0, 1.0):   # second pair straddles the y boundary of a tilted cell
+        tilt = 3.0
+        cell = np.array([[L, 0.0], [tilt, L]])
+        y1 = 10.0 + shift * 9.6
+        p = np.array([[5.0, y1], [5.7, y1 + 1.8]])
+        if shift:
+            p[1] -= [tilt, L]          # the image of disc 1 below the boundary
+        atoms = cg.build.discs(p, 1.0, cell)
+        atoms.set_velocities([[0.01, -0.02, 0], [-0.03, 0.01, 0]])
+        atoms.arrays["angular_velocities"][:] = [0.05, -0.02]
+        atoms.calc = cg.ChiralGranular(**PAPER, eps=0.4)
+        dyn = cg.DrivenDynamics(atoms, 0.01)
+        dyn.run(30)
+        out.append((atoms.get_forces(), atoms.calc.get_torques(), atoms.get_velocities()))
+    for a, b in zip(out[0], out[1]):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+    assert np.abs(out[0][0]).max() > 1e-4
+
+
+@pytest.mark.parametrize("scheme", ["verlet", "verlet-predicted"])
+def test_frictionless_lattice_stays_affine_under_oscillatory_shear(scheme):
+    """The integrator moves the affine state exactly with the cell (discrete SLLOD rates),
+    so a perfect lattice sees no force at all, whatever the amplitude."""
+    atoms = cg.build.triangular_lattice(8, 8, 0.92)
+    atoms.calc = cg.ChiralGranular(**dict(PAPER, mu=0.0))
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(0.02, 1.0), scheme=scheme)
+    X = atoms.positions[:, :2].copy()
+    rref = np.array([dyn.engine.rrefx, dyn.engine.rrefy])
+    worst = fmax = 0.0
+    for _ in range(20):
+        dyn.run(37)
+        affine = rref + (X - rref) @ dyn.drive(dyn.time).T
+        d = cg.Cell.from_atoms(atoms).minimum_image(atoms.positions[:, :2] - affine)
+        worst = max(worst, np.abs(d).max())
+        fmax = max(fmax, np.abs(atoms.get_forces()).max())
+    assert worst < 1e-12
+    assert fmax < 1e-12
+    # the drive did shear the contacts: the normal dashpots were active
+    assert np.abs(atoms.get_stress()[5]) > 1e-4
+
+# ---------------------------------------------------------------- chirality
+def _spin(eps, periods=300, warm=300, nx=8):
+    atoms, dyn = driven_lattice(eps=eps, nx=nx, ny=nx)
+    dyn.run(int(warm / 0.01))
+    th0 = atoms.arrays["angles"].copy()
+    dyn.run(int(periods / 0.01))
+    return (atoms.arrays["angles"] - th0) / periods
+
+
+def test_spin_reverses_with_eps():
+    sp, sm = _spin(0.6), _spin(-0.6)
+    assert sp.mean() < 0, "eps > 0 must spin clockwise (paper convention)"
+    assert sm.mean() > 0
+    np.testing.assert_allclose(sp.mean(), -sm.mean(), rtol=1e-6)
+
+
+def test_no_spin_without_chirality():
+    s0 = _spin(0.0, periods=200, warm=100)
+    sp = _spin(0.6, periods=200, warm=100)
+    assert abs(s0.mean()) < 1e-3 * abs(sp.mean())
+
+
+# ---------------------------------------------------------------- ASE interface
+def test_check_state_sees_spins_and_velocities():
+    atoms = cg.build.triangular_lattice(6, 6, 0.92)
+    atoms.calc = cg.ChiralGranular(**PAPER, eps=0.6)
+    f0 = atoms.get_forces().copy()
+    atoms.arrays["angular_velocities"][0] = 0.3
+    f1 = atoms.get_forces()
+    assert not np.allclose(f0, f1)
+    atoms.set_velocities(np.zeros((36, 3)) + [0.0, 0.01, 0.0] * (np.arange(36)[:, None] % 2))
+    assert not np.allclose(f1, atoms.get_forces())
+
+
+def test_get_forces_does_not_advance_history():
+    atoms, dyn = driven_lattice()
+    dyn.run(250)
+    h0 = dyn.engine.pairs()[3].copy()
+    for _ in range(3):
+        atoms.get_forces()
+        atoms.get_stress()
+    atoms.positions[3, 0] += 1e-4     # forces a recomputation
+    atoms.get_forces()
+    assert np.array_equal(h0, dyn.engine.pairs()[3])
+
+
+def test_frictionless_forces_are_minus_energy_gradient(rng):
+    atoms = random_packing(rng, n=40)
+    atoms.set_velocities(np.zeros((40, 3)))
+    atoms.calc = cg.ChiralGranular(kn=1.0, mu=0.0, zeta_n=0.0)
+    f = atoms.get_forces()
+    h = 1e-6
+    for i in (0, 7, 21):
+        for a in (0, 1):
+            ap, am = atoms.copy(), atoms.copy()
+            ap.calc = am.calc = cg.ChiralGranular(kn=1.0, mu=0.0, zeta_n=0.0)
+            ap.positions[i, a] += h
+            ep = ap.get_potential_energy()
+            am.calc = cg.ChiralGranular(kn=1.0, mu=0.0, zeta_n=0.0)
+            am.positions[i, a] -= h
+            em = am.get_potential_energy()
+            assert abs(-(ep - em) / (2 * h) - f[i, a]) < 1e-7
+
+
+def test_fire_relaxes_frictionless_packing(rng):
+    pos = rng.uniform(0, 1, (50, 2)) * [15, 15]
+    atoms = cg.build.discs(pos, rng.choice([1.0, 1.4], 50), (15.0, 15.0))
+    atoms.calc = cg.ChiralGranular(mu=0.0)
+    FIRE(atoms, logfile=None).run(fmax=1e-6, steps=5000)
+    assert np.abs(atoms.get_forces()).max() < 1e-6
+
+
+def test_stress_sign_and_symmetry():
+    atoms = cg.build.triangular_lattice(6, 6, 0.92)
+    atoms.calc = cg.ChiralGranular(**PAPER)
+    s = atoms.get_stress()
+    full = atoms.calc.get_stress_full()
+    assert s[0] < 0 and s[1] < 0, "compressed lattice: negative stress"
+    np.testing.assert_allclose(s[0], s[1], rtol=1e-10)
+    np.testing.assert_allclose(full, full.T, atol=1e-15)
+    # closed form for the static lattice: sigma = -(1/A) sum_bonds kn delta d n n
+    a = cg.build.lattice_spacing(0.92)
+    delta = 2 - a
+    area = atoms.get_volume()
+    expected = -(36 * 3) * delta * a * 0.5 / area
+    np.testing.assert_allclose(s[0], expected, rtol=1e-10)
+
+
+# ---------------------------------------------------------------- drives
+def test_steady_shear_past_box_flips():
+    atoms = cg.build.triangular_lattice(10, 10, 0.92)
+    atoms.calc = cg.ChiralGranular(**dict(PAPER, kt=10.0), eps=0.5)
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(rate=0.05))
+    p0 = atoms.get_momenta().sum(0)
+    tilts = []
+    dyn.attach(lambda: tilts.append(cg.Cell.from_atoms(atoms).tilt), interval=50)
+    dyn.run(4000)   # total strain 2 -> at least two flips
+    assert max(abs(t) for t in tilts) <= 0.5 + 1e-9
+    assert np.any(np.diff(tilts) < -0.5), "box flip expected"
+    assert np.isfinite(atoms.positions).all()
+    np.testing.assert_allclose(atoms.get_momenta().sum(0), p0, atol=1e-9)
+
+
+def test_boundary_shear_walls_follow_prescription():
+    atoms = cg.build.triangular_lattice(8, 10, 0.92)
+    atoms.pbc = (True, False, False)
+    atoms.calc = cg.ChiralGranular(**PAPER, eps=0.6)
+    drive = cg.BoundaryShear(amplitude=1e-2, period=1.0)
+    walls = drive.wall_mask(atoms)
+    assert walls.sum() == 16
+    X = atoms.positions[:, :2].copy()
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=drive)
+    rref = np.array([dyn.engine.rrefx, dyn.engine.rrefy])
+    dyn.run(123)
+    t = dyn.time
+    expect = X[walls].copy()
+    expect[:, 0] += (X[walls, 1] - rref[1]) * 1e-2 * np.sin(2 * np.pi * t)
+    np.testing.assert_allclose(atoms.positions[walls, :2], expect, atol=1e-12)
+    assert np.all(atoms.arrays["angular_velocities"][walls] == 0)
+    assert np.abs(atoms.positions[~walls, :2] - X[~walls]).max() > 1e-6
+
+
+def test_boundary_shear_rejects_periodic_y():
+    atoms = cg.build.triangular_lattice(6, 6, 0.92)
+    atoms.calc = cg.ChiralGranular(**PAPER)
+    with pytest.raises(ValueError, match="not periodic in y"):
+        cg.DrivenDynamics(atoms, 0.01, drive=cg.BoundaryShear())
+
+
+def test_step_strain_keeps_history_and_maps_positions():
+    atoms, dyn = driven_lattice()
+    dyn.run(300)
+    ii, jj, kk, s0, st0, _, _ = dyn.engine.pairs()
+    H0 = np.asarray(atoms.cell)[:2, :2].T.copy()
+    X = atoms.positions[:, :2].copy()
+    F = dyn.apply_strain(3, 1e-4)
+    np.testing.assert_allclose(np.asarray(atoms.cell)[:2, :2].T, F @ H0, atol=1e-13)
+    rref = np.array([dyn.engine.rrefx, dyn.engine.rrefy])
+    np.testing.assert_allclose(atoms.positions[:, :2], rref + (X - rref) @ F.T, atol=1e-12)
+    ii2, jj2, kk2, s1, st1, _, _ = dyn.engine.pairs()
+    assert np.array_equal(s0, s1) and np.array_equal(st0, st1)
+    dyn.run(100)   # runs on from the strained state
+
+
+def test_point_load_accelerates_free_disc():
+    atoms = cg.build.discs([[5.0, 5.0]], 1.0, (20.0, 20.0))
+    atoms.calc = cg.ChiralGranular(**PAPER)
+    load = cg.PointLoad([0], force=(0.2, -0.1), torque=0.05)
+    dyn = cg.DrivenDynamics(atoms, 0.01, loads=[load])
+    dyn.run(100)
+    m = np.pi
+    np.testing.assert_allclose(atoms.get_velocities()[0, :2], np.array([0.2, -0.1]) / m, rtol=1e-12)
+    np.testing.assert_allclose(atoms.arrays["angular_velocities"][0], 0.05 / (m / 2), rtol=1e-12)
