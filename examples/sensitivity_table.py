@@ -1,0 +1,97 @@
+"""Sensitivity of the measured moduli to every protocol choice and to kt, phi, N.
+
+Each row changes one thing relative to the base (8x8 lattice, eps = 0.6, kt = 10,
+phi = 0.92, gamma_d = 1e-3, step 1e-5, 4 monotonic steps, relax 50 T, average 50 T,
+equilibrate 200 T).  Prints the markdown table used in docs/validation.md, writes
+docs/figures/sensitivity.json and docs/figures/ko_over_g_vs_kt.png.  ~5 min on 2 cores:
+
+    python examples/sensitivity_table.py [--workers 2]
+"""
+import argparse
+import json
+import os
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.join(HERE, "..", "docs", "figures")
+BASE = dict(eps=0.6, kt=10.0, phi=0.92, n=8, step=1e-5, nsteps=4, alternate=False,
+            relax=50, average=50, equilibrate=200)
+ROWS = [
+    {}, {"relax": 10}, {"relax": 200}, {"average": 10}, {"step": 1e-6}, {"step": 1e-4},
+    {"step": 1e-3}, {"alternate": True}, {"nsteps": 8}, {"n": 4}, {"n": 16},
+    {"kt": 20}, {"kt": 30, "step": 1e-6}, {"kt": 50, "step": 1e-6}, {"kt": 100},
+    {"kt": 100, "step": 1e-6}, {"kt": 100, "step": 1e-7}, {"kt": 100, "step": 1e-6, "relax": 200},
+    {"phi": 0.91}, {"phi": 0.93}, {"phi": 0.91, "kt": 100, "step": 1e-6},
+    {"phi": 0.93, "kt": 100, "step": 1e-6},
+    {"eps": 0.0}, {"eps": 0.0, "step": 1e-6}, {"eps": 0.0, "step": 1e-6, "relax": 200, "average": 100},
+    {"eps": 0.0, "kt": 100, "step": 1e-6},
+]
+
+
+def one(change):
+    from chiralgran.measure import ElasticTensor, lattice_scene
+    p = dict(BASE, **change)
+    atoms = lattice_scene(p["n"], p["n"], phi=p["phi"], eps=p["eps"], kt=p["kt"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        et = ElasticTensor(step=p["step"], nsteps=p["nsteps"], alternate=p["alternate"],
+                           relax=p["relax"], average=p["average"],
+                           equilibrate=p["equilibrate"]).compute(atoms)
+    m, C = et.moduli, et.C
+    spread = max(float(np.max(v["spread"])) for v in et.linearity.values())
+    return dict(change=change, params=p, G1=m["G1"], G2=m["G2"], Ke=m["Ke"], Ko=m["Ko"],
+                Ko_err=et.moduli_err["Ko"], KoG=et.Ko_over_G, C20=C[2, 0], C30=C[3, 0],
+                A=m["A"], B=m["B"], Omega=et.Omega, linear=et.linear, spread=spread,
+                wall=et.wall_time)
+
+
+def table(rows):
+    lines = ["| change from base | G1 | G2 | Ke | Ko/G | C20 | C30 | Omega | linear (spread) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ch = ", ".join(f"{k}={v}" for k, v in r["change"].items()) or "base"
+        lines.append(f"| {ch} | {r['G1']:.4f} | {r['G2']:.4f} | {r['Ke']:+.4f} | "
+                     f"{r['KoG']:+.3f} | {r['C20']:+.4f} | {r['C30']:+.4f} | "
+                     f"{r['Omega']:+.2e} | {'yes' if r['linear'] else 'NO'} "
+                     f"({r['spread']:.2g}) |")
+    return "\n".join(lines)
+
+
+def figure(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    for phi, mk in ((0.91, "s"), (0.92, "o"), (0.93, "^")):
+        pts = sorted((r["params"]["kt"], r["KoG"]) for r in rows
+                     if r["params"]["phi"] == phi and r["params"]["eps"] == 0.6
+                     and r["linear"] and r["params"]["n"] == 8
+                     and set(r["change"]) <= {"kt", "step", "phi"})
+        if pts:
+            ax.plot(*zip(*pts), mk + "-", label=f"phi={phi}")
+    ax.axhline(0.4, color="k", ls="--", lw=0.8, label="paper / mu(1-eps)")
+    ax.set_xscale("log")
+    ax.set_xlabel("kt / kn")
+    ax.set_ylabel("Ko / G")
+    ax.set_ylim(0, 0.6)
+    ax.legend(fontsize=8)
+    ax.set_title("eps=0.6, gamma_d=1e-3, linear runs only", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--workers", type=int, default=2)
+    a = ap.parse_args()
+    with ProcessPoolExecutor(a.workers) as ex:
+        rows = list(ex.map(one, ROWS))
+    os.makedirs(OUT, exist_ok=True)
+    with open(os.path.join(OUT, "sensitivity.json"), "w") as fh:
+        json.dump(rows, fh, indent=1, default=float)
+    figure(rows, os.path.join(OUT, "ko_over_g_vs_kt.png"))
+    print(table(rows))

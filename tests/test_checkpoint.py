@@ -1,0 +1,234 @@
+"""Checkpoints: a SIGKILLed run resumed from its last checkpoint is bit-for-bit the
+uninterrupted run; broken or incompatible files give clear errors; writes are atomic."""
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+import chiralgran as cg
+from chiralgran.checkpoint import (FORMAT_VERSION, Checkpointer, CheckpointError,
+                                   load_checkpoint, save_checkpoint)
+from chiralgran.h5md import H5MDReader, H5MDWriter
+
+BUILD = textwrap.dedent("""
+    import numpy as np
+    import chiralgran as cg
+
+    def make(kind):
+        atoms = cg.build.triangular_lattice(8, 8, 0.93)
+        if kind == "boundary":
+            atoms.pbc = (True, False, False)
+        rng = np.random.default_rng(7)
+        v = np.zeros((len(atoms), 3))
+        v[:, :2] = rng.normal(0.0, 0.05, (len(atoms), 2))
+        atoms.set_velocities(v)
+        atoms.arrays["angular_velocities"][:] = rng.normal(0.0, 0.05, len(atoms))
+        atoms.calc = cg.ChiralGranular(kt=10.0, zeta_n=0.5, zeta_t=0.3, mu=0.5, eps=0.4,
+                                       zeta=0.01, zeta_r=0.01, nthreads=1)
+        drive = {"oscillatory": cg.OscillatoryShear(0.08, 10.0),
+                 "steady": cg.SteadyShear(0.05),          # box flips within the run
+                 "boundary": cg.BoundaryShear(0.08, 10.0)}[kind]
+        loads = [cg.PointLoad([3, 17], force=(0.01, -0.005), torque=0.002)]
+        return cg.DrivenDynamics(atoms, 0.05, drive=drive, loads=loads,
+                                 scheme="verlet-predicted" if kind == "steady" else "verlet")
+""")
+NS = {}
+exec(BUILD, NS)
+make = NS["make"]
+
+CHILD = BUILD + textwrap.dedent("""
+    import os, signal, sys
+    from chiralgran.checkpoint import Checkpointer
+    from chiralgran.h5md import H5MDWriter
+    kind, ckpt, h5, every, kill_at, total = sys.argv[1:7]
+    every, kill_at, total = int(every), int(kill_at), int(total)
+    dyn = make(kind)
+    dyn.attach(H5MDWriter(h5, dyn.atoms, dyn=dyn, contacts=True), interval=10)
+    dyn.attach(Checkpointer(ckpt, dyn), interval=every)
+    if kill_at > 0:
+        def killer():
+            if dyn.nsteps == kill_at:
+                os.kill(os.getpid(), signal.SIGKILL)
+        dyn.attach(killer, interval=1)
+    print("started", flush=True)
+    dyn.run(total)
+""")
+
+ENV = dict(os.environ, CHIRALGRAN_NUM_THREADS="1", OMP_NUM_THREADS="1")
+
+
+def _state_equal(a, b):
+    sa, sb = a.engine.get_state(), b.engine.get_state()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        if isinstance(sa[k], np.ndarray):
+            assert sa[k].shape == sb[k].shape and np.array_equal(sa[k], sb[k]), k
+        else:
+            assert sa[k] == sb[k], k
+    for key in ("positions", "momenta", "angles", "angular_velocities"):
+        assert np.array_equal(a.atoms.arrays[key], b.atoms.arrays[key]), key
+    assert np.array_equal(a.atoms.cell.array, b.atoms.cell.array)
+    assert a.nsteps == b.nsteps
+
+
+def _resume_and_compare(tmp_path, kind, ckpt, h5, total, killed_at):
+    meta, _ = load_checkpoint(ckpt)
+    done = meta["dynamics"]["nsteps"]
+    assert 0 < done <= killed_at
+    # the killed run's trajectory is readable up to the kill
+    with H5MDReader(h5) as r:
+        assert len(r) >= 1 and r.steps[-1] <= killed_at
+    dyn = cg.DrivenDynamics.from_checkpoint(ckpt)
+    assert dyn.nsteps == done
+    w = H5MDWriter(h5, dyn.atoms, dyn=dyn, mode="a", contacts=True)
+    dyn.attach(w, interval=10)
+    dyn.run(total - done)
+    w.close()
+    ref = make(kind)
+    wref = H5MDWriter(tmp_path / "ref.h5", ref.atoms, dyn=ref, contacts=True)
+    ref.attach(wref, interval=10)
+    ref.run(total)
+    wref.close()
+    _state_equal(dyn, ref)
+    ii, jj, _, s, st, _, _ = dyn.engine.pairs()
+    assert np.count_nonzero(st) > 0 and np.any(s != 0)      # history was exercised
+    # the appended trajectory equals the uninterrupted one frame by frame
+    with H5MDReader(h5) as a, H5MDReader(tmp_path / "ref.h5") as b:
+        assert np.array_equal(a.steps, b.steps)
+        for name in ("position", "velocity", "angle", "angular_velocity", "box/edges"):
+            va = a.file[f"particles/all/{name}/value"][:]
+            vb = b.file[f"particles/all/{name}/value"][:]
+            assert np.array_equal(va, vb), name
+        for k in (0, len(a) // 2, len(a) - 1):
+            ca, cb = a.contacts(k), b.contacts(k)
+            for f in ("i", "j", "s", "state"):
+                assert np.array_equal(ca[f], cb[f]), f
+
+
+@pytest.mark.parametrize("kind", ["oscillatory", "steady", "boundary"])
+def test_sigkill_at_random_step_resumes_bit_for_bit(tmp_path, kind):
+    total, every = 700, 37
+    kill_at = random.Random().randint(every + 1, total - 2)
+    if kill_at % every == 0:
+        kill_at += 1
+    script = tmp_path / "child.py"
+    script.write_text(CHILD)
+    ckpt, h5 = tmp_path / "run.ckpt", tmp_path / "run.h5"
+    proc = subprocess.run([sys.executable, str(script), kind, str(ckpt), str(h5), str(every),
+                           str(kill_at), str(total)], env=ENV, capture_output=True, timeout=60)
+    assert proc.returncode == -signal.SIGKILL, (kill_at, proc.stderr.decode())
+    _resume_and_compare(tmp_path, kind, ckpt, h5, total, kill_at)
+
+
+def test_killed_by_parent_mid_run(tmp_path):
+    """The parent SIGKILLs the child at an arbitrary moment (possibly during a write)."""
+    script = tmp_path / "child.py"
+    script.write_text(CHILD)
+    ckpt, h5 = tmp_path / "run.ckpt", tmp_path / "run.h5"
+    proc = subprocess.Popen([sys.executable, str(script), "oscillatory", str(ckpt), str(h5),
+                             "50", "0", "10000000"], env=ENV, stdout=subprocess.PIPE)
+    try:
+        assert proc.stdout.readline().strip() == b"started"
+        deadline = time.time() + 30
+        while not ckpt.exists() and time.time() < deadline:
+            time.sleep(0.01)
+        time.sleep(random.uniform(0.05, 0.3))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    meta, _ = load_checkpoint(ckpt)          # intact despite the kill
+    done = meta["dynamics"]["nsteps"]
+    _resume_and_compare(tmp_path, "oscillatory", ckpt, h5, done + 150, done)
+
+
+def _rewrite_meta(path, **changes):
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files}
+    meta = json.loads(bytes(data["meta"]).decode())
+    meta.update(changes)
+    data["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    with open(path, "wb") as fh:
+        np.savez(fh, **data)
+
+
+@pytest.fixture
+def ckpt(tmp_path):
+    dyn = make("oscillatory")
+    dyn.run(20)
+    return dyn.checkpoint(tmp_path / "a.ckpt")
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.99, 0.0])
+def test_truncated_checkpoint(ckpt, keep):
+    size = os.path.getsize(ckpt)
+    with open(ckpt, "r+b") as fh:
+        fh.truncate(int(size * keep))
+    with pytest.raises(CheckpointError, match="truncated or corrupt.*earlier checkpoint"):
+        load_checkpoint(ckpt)
+    with pytest.raises(CheckpointError):
+        cg.DrivenDynamics.from_checkpoint(ckpt)
+
+
+def test_corrupted_checkpoint(ckpt):
+    raw = bytearray(open(ckpt, "rb").read())
+    mid = len(raw) // 3
+    raw[mid:mid + 64] = bytes(64)
+    open(ckpt, "wb").write(bytes(raw))
+    with pytest.raises(CheckpointError, match="truncated or corrupt"):
+        load_checkpoint(ckpt)
+
+
+def test_incompatible_format_version(ckpt):
+    _rewrite_meta(ckpt, format_version=[FORMAT_VERSION[0] + 1, 0])
+    with pytest.raises(CheckpointError, match=r"format version 2\.0.*chiralgran version that "
+                                              r"wrote it"):
+        cg.DrivenDynamics.from_checkpoint(ckpt)
+
+
+def test_not_a_checkpoint(tmp_path, ckpt):
+    _rewrite_meta(ckpt, format="something-else")
+    with pytest.raises(CheckpointError, match="not a chiralgran checkpoint"):
+        load_checkpoint(ckpt)
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_checkpoint(tmp_path / "missing.ckpt")
+
+
+def test_crash_during_write_keeps_previous(tmp_path, monkeypatch):
+    dyn = make("oscillatory")
+    path = dyn.checkpoint(tmp_path / "a.ckpt")
+    before = open(path, "rb").read()
+    dyn.run(10)
+
+    def boom(fh, **arrays):
+        fh.write(b"PK partial")
+        raise KeyboardInterrupt
+    monkeypatch.setattr(np, "savez", boom)
+    with pytest.raises(KeyboardInterrupt):
+        dyn.checkpoint(path)
+    monkeypatch.undo()
+    assert open(path, "rb").read() == before
+    assert os.listdir(tmp_path) == ["a.ckpt"]          # no temporary file left behind
+    assert load_checkpoint(path)[0]["dynamics"]["nsteps"] == 0
+
+
+def test_checkpointer_and_metadata(tmp_path):
+    dyn = make("boundary")
+    c = Checkpointer(tmp_path / "b.ckpt", dyn, extra={"note": "x"})
+    dyn.attach(c, interval=5)
+    dyn.run(12)
+    assert c.last_step == 10 and c.nwritten == 3
+    meta, st = load_checkpoint(c.path)
+    assert meta["drive"]["type"] == "boundary" and meta["extra"] == {"note": "x"}
+    assert meta["calculator"]["eps"] == 0.4 and meta["loads"][0]["indices"] == [3, 17]
+    assert meta["dynamics"]["nsteps"] == 10 and meta["chiralgran_version"] == cg.__version__
+    assert st["pos"].shape == (64, 2)

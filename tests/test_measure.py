@@ -1,0 +1,232 @@
+"""Tests of chiralgran.measure (elastic tensor, emergent spin), results and the CLI.
+
+Fast tests use 4x4 lattices (16 discs): a perfect driven lattice stays a Bravais lattice,
+so its moduli do not depend on N (docs/validation.md, N row of the sensitivity table).
+Long validations are marked ``validate`` (``pytest -m validate``).
+"""
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+import chiralgran as cg
+from chiralgran import measure, strain, theory
+from chiralgran.cli import main
+from chiralgran.measure import (ElasticTensor, EmergentSpin, block_average, fit_slope,
+                                lattice_scene, restore_state, static_elastic_tensor)
+
+FAST = dict(step=1e-6, nsteps=2, relax=5, average=5, equilibrate=100, nblocks=5)
+
+
+def triangular_G(kn, radius, phi):
+    """Affine shear modulus of a triangular lattice of compressed harmonic bonds.
+
+    sigma_ab = -(1/A0) sum_{3 bonds} f r n_a n_b with f = kn (2R - r) and
+    A0 = sqrt(3)/2 a^2.  Under pure shear 2 (u_xy = u_yx = e/2), dr = e r n_x n_y and
+    d(n_a n_b) = u_ac n_c n_b + n_a u_bc n_c - 2 n_a n_b (n.u.n); with
+    sum n_x^2 n_y^2 = 3/8 over the three bond directions this gives
+    G = (1/A0) [3/8 kn a^2 - 9/8 f a] = sqrt(3)/4 kn - (3 sqrt(3)/4) f / a:
+    the bare spring modulus minus the contribution of the bond pre-tension (compression).
+    """
+    a = cg.build.lattice_spacing(phi, radius)
+    f = kn * (2 * radius - a)
+    return np.sqrt(3) / 4 * kn - 3 * np.sqrt(3) / 4 * f / a
+
+
+def triangular_B(kn, radius, phi):
+    """d s0 / d e0 = sqrt(3) kn R / a (same lattice)."""
+    a = cg.build.lattice_spacing(phi, radius)
+    return np.sqrt(3) * kn * radius / a
+
+
+# ---------------------------------------------------------------------- building blocks
+def test_basis_round_trip():
+    for mode in range(4):
+        gu = strain.displacement_gradient(mode, 0.3)
+        e = strain.strain_components(gu)
+        assert np.allclose(e, 0.3 * np.eye(4)[mode])
+    # an arbitrary gradient is the sum of its components along the basis
+    rng = np.random.default_rng(1)
+    u = rng.normal(size=(2, 2))
+    e = strain.strain_components(u)
+    assert np.allclose(sum(e[m] * strain.STRAIN_BASIS[m] for m in range(4)), u)
+    # stress components: s = (xx+yy)/2, (yx-xy)/2, (xx-yy)/2, (xy+yx)/2 and back
+    s = rng.normal(size=(2, 2))
+    c = strain.stress_components(s)
+    back = np.array([[c[0] + c[2], c[3] - c[1]], [c[3] + c[1], c[0] - c[2]]])
+    assert np.allclose(back, s)
+    # n steps of h equal one step of n h (exponential map)
+    F1 = np.linalg.matrix_power(strain.deformation_gradient(3, 1e-3), 4)
+    assert np.allclose(F1, strain.deformation_gradient(3, 4e-3), atol=1e-15)
+
+
+def test_moduli_from_C():
+    et = ElasticTensor()
+    et._done = True
+    et._C = np.arange(16.0).reshape(4, 4)
+    et._Cerr = np.ones((4, 4))
+    m = et.moduli
+    assert (m["B"], m["Lambda"], m["A"], m["Gamma"]) == (0, 1, 4, 5)
+    assert (m["G1"], m["G2"]) == (10, 15)
+    assert m["Ke"] + m["Ko"] == 11 and m["Ke"] - m["Ko"] == 14
+
+
+def test_block_average_and_fit():
+    x = np.arange(100.0)
+    mean, err = block_average(np.ones(100) * 3.0)
+    assert mean == 3.0 and err == 0.0
+    rng = np.random.default_rng(0)
+    mean, err = block_average(rng.normal(size=10000), nblocks=10)
+    assert abs(mean) < 4 * err and 0.005 < err < 0.02
+    s, e, c = fit_slope(x, 2 * x + 1)
+    assert np.isclose(s, 2) and np.isclose(c, 1) and e < 1e-12
+    y = np.column_stack([2 * x, -x])
+    s, e, c = fit_slope(x, y, np.zeros_like(y))
+    assert np.allclose(s, [2, -1])
+
+
+def test_odd_modulus_prediction_sign():
+    # clockwise spin (Omega < 0, eps > 0) goes with Ko > 0 (measured, docs/validation.md)
+    assert theory.odd_modulus_prediction(1.0, 0.6, 1.0, Omega=-1e-3) == pytest.approx(0.4)
+    assert theory.odd_modulus_prediction(1.0, -0.6, 1.0, Omega=+1e-3) == pytest.approx(-0.4)
+    assert theory.odd_modulus_prediction(1.0, 0.6, 1.0, spinning=False) == 0.0
+
+
+def test_restore_state_bit_for_bit():
+    atoms = lattice_scene(4, 4, eps=0.6, kt=10)
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
+    dyn.run(2000)
+    s0 = measure.clone_state(dyn.engine)
+    dyn.run(1000)
+    pos, th = dyn.engine.pos.copy(), dyn.engine.theta.copy()
+    restore_state(dyn, s0)
+    dyn.run(1000)
+    assert np.array_equal(dyn.engine.pos, pos) and np.array_equal(dyn.engine.theta, th)
+
+
+# ---------------------------------------------------------------------- frictionless
+def test_frictionless_lattice_matches_affine_theory():
+    """mu = 0: Ko = 0, G1 = G2 = analytic G, B analytic, and the driven measurement equals
+    the static finite-difference tensor of the calculator (a second code path)."""
+    phi = 0.92
+    atoms = lattice_scene(4, 4, phi=phi, mu=0.0, eps=0.0)
+    static = static_elastic_tensor(atoms)
+    G = triangular_G(1.0, 1.0, phi)
+    assert static[2, 2] == pytest.approx(G, rel=1e-6)
+    assert static[3, 3] == pytest.approx(G, rel=1e-6)
+    assert static[0, 0] == pytest.approx(triangular_B(1.0, 1.0, phi), rel=1e-6)
+    et = ElasticTensor(**dict(FAST, equilibrate=20)).compute(atoms)
+    m, e = et.moduli, et.moduli_err
+    assert abs(m["Ko"]) < 1e-6 * G
+    assert abs(m["Ke"]) < 1e-6 * G
+    # drive amplitude 1e-3 changes the time-averaged moduli at second order only
+    assert m["G1"] == pytest.approx(G, rel=1e-4)
+    assert m["G2"] == pytest.approx(G, rel=1e-4)
+    assert np.allclose(et.C, static, atol=1e-4)
+    assert et.Omega == 0.0 and not et.spinning and et.Ko_predicted == 0.0
+    assert et.linear
+
+
+# ---------------------------------------------------------------------- chiral vs passive
+@pytest.fixture(scope="module")
+def chiral():
+    atoms = lattice_scene(4, 4, eps=0.6, kt=10)
+    return ElasticTensor(**FAST).compute(atoms)
+
+
+def test_chiral_lattice_has_odd_modulus(chiral):
+    m, e = chiral.moduli, chiral.moduli_err
+    assert chiral.Omega < 0 and chiral.spinning          # clockwise for eps > 0
+    assert m["Ko"] > 0.05 and m["Ko"] > 100 * e["Ko"]
+    assert abs(m["A"]) < 1e-6 * m["B"]                   # no torque density (no drag)
+    assert abs(chiral.prestress[1]) < 1e-9               # tau0 = 0
+    assert chiral.linear
+    assert chiral.Ko_predicted == pytest.approx(0.4 * chiral.G)
+    d = chiral.to_dict()
+    for k in ("C", "C_err", "B", "A", "G1", "G2", "Ke", "Ko", "Omega", "Ko_predicted",
+              "parameters", "protocol"):
+        assert k in d
+    json.dumps(d)
+
+
+def test_passive_lattice_has_no_odd_modulus():
+    atoms = lattice_scene(4, 4, eps=0.0, kt=10)
+    with warnings.catch_warnings():
+        # G1 of the passive lattice relaxes slowly (docs/validation.md); Ko is what we test
+        warnings.simplefilter("ignore", measure.LinearityWarning)
+        et = ElasticTensor(**dict(FAST, relax=100, average=20, modes=(2, 3))).compute(atoms)
+    m = et.moduli
+    assert not et.spinning
+    assert abs(m["Ko"]) < 0.01 * et.G
+    assert et.Ko_predicted == 0.0
+
+
+def test_linearity_warning_for_large_steps():
+    """The passive driven lattice (eps = 0, stick-slip without spin) responds
+    non-linearly to steps of 1e-5: the check must catch it and say why."""
+    atoms = lattice_scene(4, 4, eps=0.0, kt=10)
+    with pytest.warns(measure.LinearityWarning, match="sliding displacement"):
+        et = ElasticTensor(step=1e-5, nsteps=4, relax=50, average=50, equilibrate=200,
+                           modes=(0,)).compute(atoms)
+    assert not et.linear
+
+
+def test_emergent_spin():
+    sp = EmergentSpin(equilibrate=50, average=20).compute(lattice_scene(4, 4, eps=0.6))
+    assert sp.mean < 0 and sp.std < 1e-6 * abs(sp.mean)
+    y, om, cnt = sp.layer_profile()
+    assert len(y) == 4 and cnt.sum() == 16 and np.allclose(om, sp.mean, rtol=1e-6)
+    counts, edges = sp.histogram(5)
+    assert counts.sum() == 16
+
+
+# ---------------------------------------------------------------------- CLI
+def test_cli_stubs(capsys):
+    for name in ("run", "view", "info", "resume"):
+        assert main([name]) == 2
+        assert "not implemented yet" in capsys.readouterr().err
+
+
+def test_cli_moduli_json(tmp_path, capsys):
+    rc = main(["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "30", "--relax", "2",
+               "--average", "2", "--nsteps", "2", "--modes", "23", "--json", "--quiet",
+               "--out", str(tmp_path)])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    for k in ("C", "C_err", "B", "A", "G1", "G2", "Ke", "Ko", "Omega", "Ko_predicted",
+              "parameters", "passive"):
+        assert k in d
+    assert np.array(d["C"], dtype=float).shape == (4, 4)
+    assert (tmp_path / "moduli.json").exists() and (tmp_path / "stress_strain.png").exists()
+
+
+def test_cli_demo(capsys):
+    assert main(["demo", "--nx", "4", "--ny", "4", "--equilibrate", "20", "--average", "10",
+                 "--quiet"]) == 0
+    assert "clockwise" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------------- validations
+@pytest.mark.validate
+def test_default_scene_targets():
+    """16x16 lattice, eps = 0.6, kt = 10 (docs/validation.md): what the paper claims that
+    this model reproduces."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", measure.LinearityWarning)
+        et = ElasticTensor(step=1e-6, nsteps=4, relax=100, average=50,
+                           equilibrate=100).compute(lattice_scene(16, 16, eps=0.6, kt=10))
+    m = et.moduli
+    assert m["G1"] == pytest.approx(m["G2"], rel=0.1)
+    assert abs(m["Ke"]) < 0.05 * et.G
+    assert abs(m["A"]) < 1e-6 and m["Ko"] > 0
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="model gives Ko/G = 0.14-0.30 for kt in [10, 100] "
+                   "at phi = 0.92, not the paper's 0.4 (docs/validation.md)")
+@pytest.mark.parametrize("kt", [10, 100])
+def test_paper_Ko_over_G(kt):
+    et = ElasticTensor(step=1e-7 if kt > 30 else 1e-6, nsteps=4, relax=50, average=50,
+                       equilibrate=200).compute(lattice_scene(8, 8, eps=0.6, kt=kt))
+    assert et.Ko_over_G == pytest.approx(0.4, rel=0.15)
