@@ -28,10 +28,16 @@ cdef enum:
     G_LINEAR = 2
 
 # error codes returned by the stepping loop
-ERR_NONE = 0
-ERR_NONFINITE = 1
-ERR_OVERLAP = 2
-ERR_CELL = 3
+cdef enum:
+    E_NONE = 0
+    E_NONFINITE = 1
+    E_OVERLAP = 2
+    E_CELL = 3
+
+ERR_NONE = E_NONE
+ERR_NONFINITE = E_NONFINITE
+ERR_OVERLAP = E_OVERLAP
+ERR_CELL = E_CELL
 
 
 cdef struct Sys:
@@ -65,6 +71,22 @@ cdef struct Sys:
     int* region
     int nregion
     double overlap_limit
+    # buffers (raw pointers into the engine's numpy arrays; filled by _fill_sys)
+    int nt            # OpenMP threads
+    double* fb        # (nt, n, 3) force/torque thread buffers
+    double* sb        # (nt, 8) stress/energy thread buffers
+    double* rb        # (nt, max(1, nregion), 4) region stress thread buffers
+    int rstride       # 4 * max(1, nregion)
+    double* ob        # (n, 3) one-body forces
+    double* ef        # (n, 2) external forces
+    double* et        # (n,) external torques
+    double* mass      # (n,)
+
+
+cdef inline int _cb(int c, int n, int nc) noexcept nogil:
+    """First index of chunk c when 0..n-1 is split into nc contiguous chunks (chunk c is
+    [_cb(c), _cb(c + 1))).  Used as lo = _cb(...) inside prange so lo is thread-private."""
+    return <int> ((<long long> c * n) // nc)
 
 
 cdef inline int _imidx(int kx, int ky) noexcept nogil:
@@ -718,29 +740,32 @@ cdef class Engine:
     cdef bint _needs_rebuild(self):
         """Skin criterion relative to the affine deformation since the last build, or a
         Lees-Edwards tilt past half a box length (box flip due)."""
-        cdef double T[4]
-        cdef double Hbinv[4]
-        cdef double a, b, c, d, s1, s2, smin, dxm, dym, dmax2, d2, q, rmax
-        cdef int i
         cdef double* p = <double*> cnp.PyArray_DATA(self.pos)
         cdef double* pb = <double*> cnp.PyArray_DATA(self.pos_build)
         cdef double* R = <double*> cnp.PyArray_DATA(self.radius)
+        cdef double rmax = 0.0
+        cdef int i
+        for i in range(self.n):
+            if R[i] > rmax:
+                rmax = R[i]
+        return self._needs_rebuild_c(p, pb, rmax)
+
+    cdef inline bint _flip_due(self) noexcept nogil:
+        cdef double q
         if self.pbcx and self.pbcy:
             q = (self.H[0] * self.H[1] + self.H[2] * self.H[3]) / (self.H[0] * self.H[0] + self.H[2] * self.H[2])
             if q > 0.5 + 1e-12 or q < -0.5 - 1e-12:
                 return True
+        return False
+
+    cdef inline void _affine_since_build(self, double* T) noexcept nogil:
+        """T = H Hb^-1, the cell deformation since the last build."""
+        cdef double Hbinv[4]
         _mat_inv(self.Hb, Hbinv)
         _mat_mul(self.H, Hbinv, T)
-        dmax2 = 0.0
-        rmax = 0.0
-        for i in range(self.n):
-            dxm = (p[2 * i] - self.rrefx) - (T[0] * (pb[2 * i] - self.rrefx) + T[1] * (pb[2 * i + 1] - self.rrefy))
-            dym = (p[2 * i + 1] - self.rrefy) - (T[2] * (pb[2 * i] - self.rrefx) + T[3] * (pb[2 * i + 1] - self.rrefy))
-            d2 = dxm * dxm + dym * dym
-            if d2 > dmax2:
-                dmax2 = d2
-            if R[i] > rmax:
-                rmax = R[i]
+
+    cdef inline bint _skin_violated(self, const double* T, double dmax2, double rmax) noexcept nogil:
+        cdef double a, b, c, d, s1, s2, q, smin
         # smallest singular value of T
         a = T[0]
         b = T[1]
@@ -754,10 +779,25 @@ cdef class Engine:
         smin = sqrt(0.5 * (s1 - sqrt(q)))
         return 2.0 * sqrt(dmax2) + (1.0 - smin) * (2.0 * rmax + self.skin) >= self.skin
 
+    cdef bint _needs_rebuild_c(self, const double* p, const double* pb, double rmax) noexcept nogil:
+        cdef double T[4]
+        cdef double dxm, dym, dmax2, d2
+        cdef int i
+        if self._flip_due():
+            return True
+        self._affine_since_build(T)
+        dmax2 = 0.0
+        for i in range(self.n):
+            dxm = (p[2 * i] - self.rrefx) - (T[0] * (pb[2 * i] - self.rrefx) + T[1] * (pb[2 * i + 1] - self.rrefy))
+            dym = (p[2 * i + 1] - self.rrefy) - (T[2] * (pb[2 * i] - self.rrefx) + T[3] * (pb[2 * i + 1] - self.rrefy))
+            d2 = dxm * dxm + dym * dym
+            if d2 > dmax2:
+                dmax2 = d2
+        return self._skin_violated(T, dmax2, rmax)
+
     # ------------------------------------------------------------------ forces
     cdef void _fill_sys(self, Sys* S, bint stepping, bint predicted):
-        cdef int kx, ky, k
-        cdef double hx, hy, hdt
+        """Pointers and flags of S (needs the GIL; redo after a list rebuild)."""
         S.n = self.n
         S.pos = <double*> cnp.PyArray_DATA(self.pos)
         S.velh = <double*> cnp.PyArray_DATA(self.vel)
@@ -792,6 +832,19 @@ cdef class Engine:
         S.region = <int*> cnp.PyArray_DATA(self.region)
         S.nregion = self.nregion if self.want_stress else 0
         S.overlap_limit = self.overlap_limit
+        S.nt = self.nthreads
+        S.fb = <double*> cnp.PyArray_DATA(self.fbuf)
+        S.sb = <double*> cnp.PyArray_DATA(self.sbuf)
+        S.rb = <double*> cnp.PyArray_DATA(self.rbuf)
+        S.rstride = 4 * (self.nregion if self.nregion > 1 else 1)
+        S.ob = <double*> cnp.PyArray_DATA(self.obuf)
+        S.ef = <double*> cnp.PyArray_DATA(self.ext_force)
+        S.et = <double*> cnp.PyArray_DATA(self.ext_torque)
+        S.mass = <double*> cnp.PyArray_DATA(self.mass)
+
+    cdef void _fill_images(self, Sys* S, bint stepping, bint predicted) noexcept nogil:
+        """Image offsets H k and image velocities of S at the current cell and time."""
+        cdef int kx, ky, k
         cdef double Vs[4]
         cdef double Vh[4]
         cdef double L[4]
@@ -819,101 +872,117 @@ cdef class Engine:
     cdef int _forces(self, bint stepping, bint predicted) except -1:
         """Evaluate all forces and torques into fbuf[0]; returns 0 or an error code."""
         cdef Sys S
-        cdef int n = self.n
-        cdef int nt = self.nthreads
-        cdef int i, tid, k, r
-        cdef double[:, :, ::1] fb = self.fbuf
-        cdef double[:, ::1] sb = self.sbuf
-        cdef double[:, :, ::1] rb = self.rbuf
-        cdef double[:, ::1] p = self.pos
-        cdef double[:, ::1] vs
-        cdef double[::1] ws
-        cdef double[:, ::1] ef = self.ext_force
-        cdef double[::1] et = self.ext_torque
-        cdef double[::1] m = self.mass
-        cdef double[:, ::1] ob
         cdef double errbuf[4]
-        cdef double g[3]
-        cdef double D[4]
-        cdef double Dinv[4]
-        cdef double L[4]
-        cdef double A[4]
-        cdef double Dd[4]
-        cdef double Ddd[4]
-        cdef double ux, uy, rx, ry
-        cdef bint drag = self.zeta != 0.0
-        cdef bint rdrag = self.zeta_r != 0.0 and (self.friction or self.use_ext)
-        cdef bint sllod_acc
+        cdef int code
         if not self.list_valid:
             self.build()
         self._fill_sys(&S, stepping, predicted)
-        vs = self.vpred if predicted else self.vel
-        ws = self.wpred if predicted else self.omega
+        with nogil:
+            code = self._forces_c(&S, stepping, predicted, errbuf)
+        if code == ERR_OVERLAP:
+            self.err_info = (int(errbuf[1]), int(errbuf[2]), errbuf[3])
+        return code
+
+    cdef int _forces_c(self, Sys* S, bint stepping, bint predicted, double* errbuf) noexcept nogil:
+        """Forces and torques into fb[0] (interaction) and ob (one-body); no GIL.
+
+        With nthreads > 1 the rows of the half list are split statically over the
+        threads, each thread scatters into its own buffer, and the buffers are summed in
+        a fixed order (deterministic for a given thread count)."""
+        cdef int n = S.n
+        cdef int nt = S.nt
+        cdef int i, tid, k, r, c, lo, hi
+        cdef long long stride = 3 * <long long> n
+        cdef double* fb = S.fb
+        cdef double* ob = S.ob
+        cdef double* vs = S.vels
+        cdef double* ws = S.oms
+        cdef double* p = S.pos
+        cdef double* m = S.mass
+        cdef double g[3]
+        cdef double L[4]
+        cdef double A[4]
+        cdef double Dd[4]
+        cdef double ux, uy, rx, ry, fxo, fyo
+        cdef bint drag = self.zeta != 0.0
+        cdef bint rdrag = self.zeta_r != 0.0 and (self.friction or self.use_ext)
+        cdef bint sllod_acc, use_ext = self.use_ext
+        cdef double zeta = self.zeta
+        cdef double zeta_r = self.zeta_r
+        cdef double rrx = self.rrefx
+        cdef double rry = self.rrefy
         errbuf[0] = 0.0
-        fb[:, :, :] = 0.0
-        sb[:, :] = 0.0
+        self._fill_images(S, stepping, predicted)
+        memset(S.sb, 0, nt * 8 * sizeof(double))
         if S.nregion > 0:
-            rb[:, :, :] = 0.0
-        with nogil, parallel(num_threads=nt):
-            tid = threadid()
-            for i in prange(n, schedule='static'):
-                _row(&S, i, &fb[tid, 0, 0], &sb[tid, 0], &rb[tid, 0, 0], errbuf)
-        # reduce thread buffers (fixed order: deterministic for a given thread count)
-        for k in range(1, nt):
+            memset(S.rb, 0, nt * S.rstride * sizeof(double))
+        if nt == 1:
+            memset(fb, 0, stride * sizeof(double))
             for i in range(n):
-                fb[0, i, 0] += fb[k, i, 0]
-                fb[0, i, 1] += fb[k, i, 1]
-                fb[0, i, 2] += fb[k, i, 2]
-            for r in range(5):
-                sb[0, r] += sb[k, r]
-            if S.nregion > 0:
-                for i in range(S.nregion):
-                    for r in range(4):
-                        rb[0, i, r] += rb[k, i, r]
-        self.sraw[0] = sb[0, 0]
-        self.sraw[1] = sb[0, 1]
-        self.sraw[2] = sb[0, 2]
-        self.sraw[3] = sb[0, 3]
-        self.energy = sb[0, 4]
+                _row(S, i, fb, S.sb, S.rb, errbuf)
+        else:
+            for c in prange(nt, num_threads=nt, schedule='static'):
+                lo = _cb(c, n, nt)
+                hi = _cb(c + 1, n, nt)
+                for k in range(nt):
+                    memset(fb + k * stride + 3 * lo, 0, 3 * (hi - lo) * sizeof(double))
+            with parallel(num_threads=nt):
+                tid = threadid()
+                for i in prange(n, schedule='static'):
+                    _row(S, i, fb + tid * stride, S.sb + 8 * tid, S.rb + tid * S.rstride, errbuf)
+            # reduce thread buffers (fixed order: deterministic for a given thread count)
+            for c in prange(nt, num_threads=nt, schedule='static'):
+                lo = _cb(c, n, nt)
+                hi = _cb(c + 1, n, nt)
+                for k in range(1, nt):
+                    for i in range(3 * lo, 3 * hi):
+                        fb[i] = fb[i] + fb[k * stride + i]
+            for k in range(1, nt):
+                for r in range(5):
+                    S.sb[r] += S.sb[8 * k + r]
+                for i in range(S.nregion * 4):
+                    S.rb[i] += S.rb[k * S.rstride + i]
+        self.sraw[0] = S.sb[0]
+        self.sraw[1] = S.sb[1]
+        self.sraw[2] = S.sb[2]
+        self.sraw[3] = S.sb[3]
+        self.energy = S.sb[4]
         # one-body terms (drag relative to the streaming velocity, SLLOD force, loads) go
-        # to obuf, so that fbuf[0] keeps the interaction forces alone
+        # to ob, so that fb[0] keeps the interaction forces alone
         self._g(self.t, g)
         sllod_acc = self.sllod and self.gkind == G_SIN
-        self.have_onebody = drag or sllod_acc or rdrag or self.use_ext
-        if not self.have_onebody:
-            if errbuf[0] != 0.0:
-                self.err_info = (int(errbuf[1]), int(errbuf[2]), errbuf[3])
-                return ERR_OVERLAP
-            return 0
-        ob = self.obuf
-        ob[:, :] = 0.0
-        if drag or sllod_acc:
-            self._rates(self.t, (2 if predicted else 1) if stepping else 0, Dd, L, A)
-            if not self.sllod:
-                memset(L, 0, 4 * sizeof(double))
-                memset(A, 0, 4 * sizeof(double))
-            for i in range(n):
-                rx = p[i, 0] - self.rrefx
-                ry = p[i, 1] - self.rrefy
-                if drag:
-                    ux = L[0] * rx + L[1] * ry
-                    uy = L[2] * rx + L[3] * ry
-                    ob[i, 0] -= self.zeta * (vs[i, 0] - ux)
-                    ob[i, 1] -= self.zeta * (vs[i, 1] - uy)
-                if sllod_acc:
-                    ob[i, 0] += m[i] * (A[0] * rx + A[1] * ry)
-                    ob[i, 1] += m[i] * (A[2] * rx + A[3] * ry)
-        if rdrag:
-            for i in range(n):
-                ob[i, 2] -= self.zeta_r * ws[i]
-        if self.use_ext:
-            for i in range(n):
-                ob[i, 0] += ef[i, 0]
-                ob[i, 1] += ef[i, 1]
-                ob[i, 2] += et[i]
+        self.have_onebody = drag or sllod_acc or rdrag or use_ext
+        if self.have_onebody:
+            if drag or sllod_acc:
+                self._rates(self.t, (2 if predicted else 1) if stepping else 0, Dd, L, A)
+                if not self.sllod:
+                    memset(L, 0, 4 * sizeof(double))
+                    memset(A, 0, 4 * sizeof(double))
+            for c in prange(nt, num_threads=nt, schedule='static'):
+                lo = _cb(c, n, nt)
+                hi = _cb(c + 1, n, nt)
+                for i in range(lo, hi):
+                    fxo = 0.0
+                    fyo = 0.0
+                    if drag or sllod_acc:
+                        rx = p[2 * i] - rrx
+                        ry = p[2 * i + 1] - rry
+                        if drag:
+                            ux = L[0] * rx + L[1] * ry
+                            uy = L[2] * rx + L[3] * ry
+                            fxo = fxo - zeta * (vs[2 * i] - ux)
+                            fyo = fyo - zeta * (vs[2 * i + 1] - uy)
+                        if sllod_acc:
+                            fxo = fxo + m[i] * (A[0] * rx + A[1] * ry)
+                            fyo = fyo + m[i] * (A[2] * rx + A[3] * ry)
+                    if use_ext:
+                        fxo = fxo + S.ef[2 * i]
+                        fyo = fyo + S.ef[2 * i + 1]
+                    ob[3 * i] = fxo
+                    ob[3 * i + 1] = fyo
+                    ob[3 * i + 2] = ((-zeta_r * ws[i]) if rdrag else 0.0) + (S.et[i] if use_ext else 0.0)
         if errbuf[0] != 0.0:
-            self.err_info = (int(errbuf[1]), int(errbuf[2]), errbuf[3])
-            return ERR_OVERLAP
+            return E_OVERLAP
         return 0
 
     def compute(self, bint stress=False, bint energy=False, bint pair=False):
@@ -933,136 +1002,215 @@ cdef class Engine:
 
     # ------------------------------------------------------------------ stepping
     def run(self, long long nsteps):
-        """Advance nsteps velocity-Verlet steps.  Returns (error_code, steps_done)."""
+        """Advance nsteps velocity-Verlet steps.  Returns (error_code, steps_done).
+
+        The step loop runs without the GIL; the O(N) loops (kick, drift, rebuild check,
+        predictor) are split over ``nthreads`` OpenMP threads like the pair loop.  The
+        GIL is taken back only to rebuild the neighbour list."""
+        cdef Sys S
         cdef int n = self.n
-        cdef long long st
-        cdef int i, code, k
+        cdef int nt = self.nthreads
+        cdef long long st, done = 0
+        cdef int i, code = 0, k, c, lo, hi
         cdef double dt = self.dt
         cdef double hdt = 0.5 * dt
-        cdef double[:, ::1] p = self.pos
-        cdef double[:, ::1] v = self.vel
-        cdef double[::1] th = self.theta
-        cdef double[::1] w = self.omega
-        cdef double[:, ::1] vp = self.vpred
-        cdef double[::1] wp = self.wpred
-        cdef double[::1] im = None
-        cdef double[::1] iI = None
-        cdef double[:, :, ::1] fb
-        cdef double[:, ::1] ob = self.obuf
-        cdef double fx, fy, tz
-        cdef unsigned char[::1] mob = self.mobile
-        cdef double[:, ::1] x0 = self.x0
+        cdef double* p
+        cdef double* v
+        cdef double* th
+        cdef double* w
+        cdef double* vp
+        cdef double* wp
+        cdef double* fb
+        cdef double* ob
+        cdef double* x0
+        cdef double* pb
+        cdef double* R
+        cdef double* acc_s
+        cdef double* acc_r
+        cdef double* im
+        cdef double* iI
+        cdef unsigned char* mob
+        cdef double fx, fy, tz, dxm, dym, d2, dm, bsum, dmax2, rmax
         cdef double Dn1[4]
         cdef double Vh[4]
         cdef double Vw[4]
         cdef double Lw[4]
         cdef double Aw[4]
-        cdef double rx, ry, bad
+        cdef double T[4]
+        cdef double errbuf[4]
+        cdef double rx, ry, rrx, rry
         cdef bint rot = self.friction or self.use_ext
         cdef bint walls = self.use_walls
         cdef bint pred = self.second_order
-        cdef double sraw_acc[4]
-        invm_np = 1.0 / np.asarray(self.mass)
-        invI_np = np.where(np.asarray(self.inertia) > 0, 1.0 / np.asarray(self.inertia), 0.0)
-        im = invm_np
-        iI = invI_np
+        cdef bint onebody, need, fuse
+        cdef bint accumulate = self.accumulate
+        cdef int nreg4
+        cdef int rebuild_every = self.rebuild_every
+        cdef double* cbuf = <double*> malloc(2 * nt * sizeof(double))
+        if cbuf == NULL:
+            raise MemoryError()
+        invm_np = np.ascontiguousarray(1.0 / np.asarray(self.mass))
+        invI_np = np.ascontiguousarray(np.where(np.asarray(self.inertia) > 0,
+                                                1.0 / np.asarray(self.inertia), 0.0))
+        im = <double*> cnp.PyArray_DATA(invm_np)
+        iI = <double*> cnp.PyArray_DATA(invI_np)
         if not self.list_valid:
             self.build()
-        fb = self.fbuf
-        for st in range(nsteps):
-            # kick (half) + drift
-            for i in range(n):
-                if mob[i]:
-                    fx = fb[0, i, 0]
-                    fy = fb[0, i, 1]
-                    tz = fb[0, i, 2]
-                    if self.have_onebody:
-                        fx += ob[i, 0]
-                        fy += ob[i, 1]
-                        tz += ob[i, 2]
-                    v[i, 0] += hdt * fx * im[i]
-                    v[i, 1] += hdt * fy * im[i]
-                    p[i, 0] += dt * v[i, 0]
-                    p[i, 1] += dt * v[i, 1]
-                    if rot:
-                        w[i] += hdt * tz * iI[i]
-                        th[i] += dt * w[i]
-            self.t += dt
-            self.step_count += 1
-            self._update_cell(self.t, 1)
-            if walls:
-                self._D(self.t, Dn1)
-                self._rates(self.t, 1, Vh, Lw, Aw)
-                self._rates(self.t, 2 if pred else 1, Vw, Lw, Aw)
-                for i in range(n):
-                    if not mob[i]:
-                        rx = x0[i, 0] - self.rrefx
-                        ry = x0[i, 1] - self.rrefy
-                        p[i, 0] = self.rrefx + Dn1[0] * rx + Dn1[1] * ry
-                        p[i, 1] = self.rrefy + Dn1[2] * rx + Dn1[3] * ry
-                        # half-step velocity for the history, predicted one for dashpots
-                        v[i, 0] = Vh[0] * rx + Vh[1] * ry
-                        v[i, 1] = Vh[2] * rx + Vh[3] * ry
-                        vp[i, 0] = Vw[0] * rx + Vw[1] * ry
-                        vp[i, 1] = Vw[2] * rx + Vw[3] * ry
-                        w[i] = 0.0
-                        wp[i] = 0.0
-            if (self.rebuild_every > 0 and self.step_count % self.rebuild_every == 0) \
-                    or self._needs_rebuild():
-                self.build()
-            if pred:
-                # predicted full-step velocity v_{n+1} ~ v_{n+1/2} + dt/2 a_n for dashpots
-                for i in range(n):
-                    if mob[i]:
-                        fx = fb[0, i, 0]
-                        fy = fb[0, i, 1]
-                        tz = fb[0, i, 2]
-                        if self.have_onebody:
-                            fx += ob[i, 0]
-                            fy += ob[i, 1]
-                            tz += ob[i, 2]
-                        vp[i, 0] = v[i, 0] + hdt * fx * im[i]
-                        vp[i, 1] = v[i, 1] + hdt * fy * im[i]
-                        if rot:
-                            wp[i] = w[i] + hdt * tz * iI[i]
-            code = self._forces(True, pred)
-            if code != 0:
-                return code, st + 1
-            # second half kick
-            bad = 0.0
-            for i in range(n):
-                if mob[i]:
-                    fx = fb[0, i, 0]
-                    fy = fb[0, i, 1]
-                    tz = fb[0, i, 2]
-                    if self.have_onebody:
-                        fx += ob[i, 0]
-                        fy += ob[i, 1]
-                        tz += ob[i, 2]
-                    v[i, 0] += hdt * fx * im[i]
-                    v[i, 1] += hdt * fy * im[i]
-                    if rot:
-                        w[i] += hdt * tz * iI[i]
-                    bad += v[i, 0] * 0.0 + v[i, 1] * 0.0
-                elif walls:
-                    v[i, 0] = vp[i, 0]
-                    v[i, 1] = vp[i, 1]
-            if bad != 0.0 or bad != bad:
-                self.err_info = (int(np.argmax(~np.isfinite(np.asarray(self.vel)).any(axis=1))), -1, 0.0)
-                return ERR_NONFINITE, st + 1
-            if self.accumulate:
-                self._accumulate()
-        return 0, nsteps
-
-    cdef void _accumulate(self):
-        """Add the current IK stress (raw sum f r) times dt to the time accumulator."""
-        cdef int k
-        a = self.acc_stress
-        for k in range(4):
-            a[k] += self.sraw[k] * self.dt
-        if self.nregion > 0:
-            self.acc_region += np.asarray(self.rbuf)[0] * self.dt
-        self.acc_time += self.dt
+        self._fill_sys(&S, True, pred)
+        p = S.pos
+        v = S.velh
+        w = S.omh
+        th = <double*> cnp.PyArray_DATA(self.theta)
+        vp = <double*> cnp.PyArray_DATA(self.vpred)
+        wp = <double*> cnp.PyArray_DATA(self.wpred)
+        fb = S.fb
+        ob = S.ob
+        x0 = <double*> cnp.PyArray_DATA(self.x0)
+        pb = <double*> cnp.PyArray_DATA(self.pos_build)
+        R = S.radius
+        mob = <unsigned char*> cnp.PyArray_DATA(self.mobile)
+        acc_s = <double*> cnp.PyArray_DATA(self.acc_stress)
+        acc_r = <double*> cnp.PyArray_DATA(self.acc_region)
+        nreg4 = 4 * self.nregion
+        rmax = float(np.max(self.radius)) if n > 0 else 0.0
+        rrx = self.rrefx
+        rry = self.rrefy
+        fuse = not walls
+        try:
+            with nogil:
+                for st in range(nsteps):
+                    onebody = self.have_onebody
+                    self.t += dt
+                    self.step_count += 1
+                    self._update_cell(self.t, 1)
+                    if fuse:
+                        self._affine_since_build(T)
+                    # kick (half) + drift, and the skin criterion on the new positions
+                    for c in prange(nt, num_threads=nt, schedule='static'):
+                        lo = _cb(c, n, nt)
+                        hi = _cb(c + 1, n, nt)
+                        dm = 0.0
+                        for i in range(lo, hi):
+                            if mob[i]:
+                                fx = fb[3 * i]
+                                fy = fb[3 * i + 1]
+                                tz = fb[3 * i + 2]
+                                if onebody:
+                                    fx = fx + ob[3 * i]
+                                    fy = fy + ob[3 * i + 1]
+                                    tz = tz + ob[3 * i + 2]
+                                v[2 * i] = v[2 * i] + hdt * fx * im[i]
+                                v[2 * i + 1] = v[2 * i + 1] + hdt * fy * im[i]
+                                p[2 * i] = p[2 * i] + dt * v[2 * i]
+                                p[2 * i + 1] = p[2 * i + 1] + dt * v[2 * i + 1]
+                                if rot:
+                                    w[i] = w[i] + hdt * tz * iI[i]
+                                    th[i] = th[i] + dt * w[i]
+                            if fuse:
+                                dxm = (p[2 * i] - rrx) - (T[0] * (pb[2 * i] - rrx) + T[1] * (pb[2 * i + 1] - rry))
+                                dym = (p[2 * i + 1] - rry) - (T[2] * (pb[2 * i] - rrx) + T[3] * (pb[2 * i + 1] - rry))
+                                d2 = dxm * dxm + dym * dym
+                                if d2 > dm:
+                                    dm = d2
+                        cbuf[c] = dm
+                    if walls:
+                        self._D(self.t, Dn1)
+                        self._rates(self.t, 1, Vh, Lw, Aw)
+                        self._rates(self.t, 2 if pred else 1, Vw, Lw, Aw)
+                        for i in range(n):
+                            if not mob[i]:
+                                rx = x0[2 * i] - rrx
+                                ry = x0[2 * i + 1] - rry
+                                p[2 * i] = rrx + Dn1[0] * rx + Dn1[1] * ry
+                                p[2 * i + 1] = rry + Dn1[2] * rx + Dn1[3] * ry
+                                # half-step velocity for the history, predicted one for dashpots
+                                v[2 * i] = Vh[0] * rx + Vh[1] * ry
+                                v[2 * i + 1] = Vh[2] * rx + Vh[3] * ry
+                                vp[2 * i] = Vw[0] * rx + Vw[1] * ry
+                                vp[2 * i + 1] = Vw[2] * rx + Vw[3] * ry
+                                w[i] = 0.0
+                                wp[i] = 0.0
+                    need = rebuild_every > 0 and self.step_count % rebuild_every == 0
+                    if not need:
+                        if fuse:
+                            dmax2 = 0.0
+                            for c in range(nt):
+                                if cbuf[c] > dmax2:
+                                    dmax2 = cbuf[c]
+                            need = self._flip_due() or self._skin_violated(T, dmax2, rmax)
+                        else:
+                            need = self._needs_rebuild_c(p, pb, rmax)
+                    if need:
+                        with gil:
+                            self.build()
+                            self._fill_sys(&S, True, pred)
+                    if pred:
+                        # predicted full-step velocity v_{n+1} ~ v_{n+1/2} + dt/2 a_n for dashpots
+                        for c in prange(nt, num_threads=nt, schedule='static'):
+                            lo = _cb(c, n, nt)
+                            hi = _cb(c + 1, n, nt)
+                            for i in range(lo, hi):
+                                if mob[i]:
+                                    fx = fb[3 * i]
+                                    fy = fb[3 * i + 1]
+                                    tz = fb[3 * i + 2]
+                                    if onebody:
+                                        fx = fx + ob[3 * i]
+                                        fy = fy + ob[3 * i + 1]
+                                        tz = tz + ob[3 * i + 2]
+                                    vp[2 * i] = v[2 * i] + hdt * fx * im[i]
+                                    vp[2 * i + 1] = v[2 * i + 1] + hdt * fy * im[i]
+                                    if rot:
+                                        wp[i] = w[i] + hdt * tz * iI[i]
+                    code = self._forces_c(&S, True, pred, errbuf)
+                    if code != 0:
+                        done = st + 1
+                        break
+                    onebody = self.have_onebody
+                    # second half kick, with a NaN/inf probe on the new velocities
+                    for c in prange(nt, num_threads=nt, schedule='static'):
+                        lo = _cb(c, n, nt)
+                        hi = _cb(c + 1, n, nt)
+                        bsum = 0.0
+                        for i in range(lo, hi):
+                            if mob[i]:
+                                fx = fb[3 * i]
+                                fy = fb[3 * i + 1]
+                                tz = fb[3 * i + 2]
+                                if onebody:
+                                    fx = fx + ob[3 * i]
+                                    fy = fy + ob[3 * i + 1]
+                                    tz = tz + ob[3 * i + 2]
+                                v[2 * i] = v[2 * i] + hdt * fx * im[i]
+                                v[2 * i + 1] = v[2 * i + 1] + hdt * fy * im[i]
+                                if rot:
+                                    w[i] = w[i] + hdt * tz * iI[i]
+                                bsum = bsum + (v[2 * i] * 0.0 + v[2 * i + 1] * 0.0)
+                            elif walls:
+                                v[2 * i] = vp[2 * i]
+                                v[2 * i + 1] = vp[2 * i + 1]
+                        cbuf[nt + c] = bsum
+                    bsum = 0.0
+                    for c in range(nt):
+                        bsum = bsum + cbuf[nt + c]
+                    if bsum != 0.0 or bsum != bsum:
+                        code = E_NONFINITE
+                        done = st + 1
+                        break
+                    if accumulate:
+                        for k in range(4):
+                            acc_s[k] += self.sraw[k] * dt
+                        for k in range(nreg4):
+                            acc_r[k] += S.rb[k] * dt
+                        self.acc_time += dt
+                    done = st + 1
+        finally:
+            free(cbuf)
+        if code == ERR_OVERLAP:
+            self.err_info = (int(errbuf[1]), int(errbuf[2]), errbuf[3])
+        elif code == ERR_NONFINITE:
+            self.err_info = (int(np.argmax(~np.isfinite(np.asarray(self.vel)).any(axis=1))), -1, 0.0)
+        return code, done
 
     def reset_accumulators(self):
         self.acc_stress = np.zeros(4)
