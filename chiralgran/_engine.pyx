@@ -921,13 +921,10 @@ cdef class Engine:
             for i in range(n):
                 _row(S, i, fb, S.sb, S.rb, errbuf)
         else:
-            for c in prange(nt, num_threads=nt, schedule='static'):
-                lo = _cb(c, n, nt)
-                hi = _cb(c + 1, n, nt)
-                for k in range(nt):
-                    memset(fb + k * stride + 3 * lo, 0, 3 * (hi - lo) * sizeof(double))
             with parallel(num_threads=nt):
+                # each thread zeroes and fills only its own buffer: no barrier needed
                 tid = threadid()
+                memset(fb + tid * stride, 0, stride * sizeof(double))
                 for i in prange(n, schedule='static'):
                     _row(S, i, fb + tid * stride, S.sb + 8 * tid, S.rb + tid * S.rstride, errbuf)
             # reduce thread buffers (fixed order: deterministic for a given thread count)

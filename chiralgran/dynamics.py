@@ -75,8 +75,10 @@ class DrivenDynamics(MolecularDynamics):
     affine_start : bool
         At t = 0 add the drive's streaming velocity L(0)(r - r_ref) to the velocities.
     check_timestep : bool
-        Warn above half and raise above the conservative stability estimate
-        :func:`chiralgran.theory.critical_timestep`.
+        Warn above ``theory.WARN_FRACTION`` (0.5) x and raise above
+        ``theory.RAISE_FACTOR`` (1.2) x the damped Gershgorin estimate
+        :func:`chiralgran.theory.critical_timestep` (measured limits of dense packings:
+        1.24-1.6 x the estimate).
     max_overlap : float
         Stop with :class:`SimulationError` when an overlap exceeds this fraction of the
         smaller radius.
@@ -138,18 +140,30 @@ class DrivenDynamics(MolecularDynamics):
     def _check_timestep(self, dt):
         p = self.calc.parameters
         eng = self.engine
-        kt = 0.0 if self.calc.frictionless else p["kt"]
-        est = theory.critical_timestep(p["kn"], kt, float(eng.mass.min()),
-                                       float(eng.radius.min()))
-        if dt > est:
+        fric = not self.calc.frictionless
+        kt = p["kt"] if fric else 0.0
+        zt = p["zeta_t"] if fric else 0.0
+        m_min = float(eng.mass.min())
+        est = theory.critical_timestep(p["kn"], kt, m_min, float(eng.radius.min()),
+                                       zeta_n=p["zeta_n"], zeta_t=zt, zeta=p["zeta"])
+        what = (f"kn={p['kn']:g}, kt={kt:g}, zeta_n={p['zeta_n']:g}, zeta_t={zt:g}, "
+                f"m_min={m_min:.3g}")
+        if dt > theory.RAISE_FACTOR * est:
             raise ValueError(
-                f"timestep {dt:g} exceeds the stability estimate {est:.3g} "
-                f"(2/omega_max with omega_max^2 = 12 (kn + 3 kt)/m_min, kn={p['kn']:g}, "
-                f"kt={kt:g}, m_min={eng.mass.min():.3g}); use dt <= {0.5 * est:.3g} "
-                "or pass check_timestep=False if you know better")
-        if dt > 0.5 * est:
-            warnings.warn(f"timestep {dt:g} is above half the stability estimate {est:.3g}",
-                          TimestepWarning, stacklevel=3)
+                f"timestep {dt:g} exceeds the stability estimate {est:.3g} by more than "
+                f"{theory.RAISE_FACTOR:g} x (limit {theory.RAISE_FACTOR * est:.3g}; damped "
+                f"Gershgorin bound with {what}; measured limits of dense packings are "
+                f"1.24-1.6 x the estimate, docs/performance.md); use dt <= "
+                f"{theory.WARN_FRACTION * est:.3g}, or pass check_timestep=False if the "
+                "packing is sparse (a binary contact is stable up to ~2.7 x the estimate)")
+        if dt > theory.WARN_FRACTION * est:
+            warnings.warn(
+                f"timestep {dt:g} is above half the stability estimate {est:.3g} "
+                f"(WARN_FRACTION = {theory.WARN_FRACTION:g}; {what}): stable, but the "
+                f"end-state error is large "
+                f"(docs/performance.md, work-precision); dt <= "
+                f"{theory.WARN_FRACTION * est:.3g} is recommended",
+                TimestepWarning, stacklevel=3)
 
     def _set_loads(self):
         eng = self.engine

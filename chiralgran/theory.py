@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["reduced_mass", "damping_ratio", "restitution", "contact_time",
-           "critical_timestep", "odd_modulus_prediction", "ODD_SIGN"]
+           "critical_timestep", "RAISE_FACTOR", "WARN_FRACTION", "odd_modulus_prediction", "ODD_SIGN"]
 
 
 def reduced_mass(m1, m2):
@@ -35,17 +35,35 @@ def contact_time(kn, zeta_n, m_eff):
     return float(np.pi / np.sqrt(w2))
 
 
-def critical_timestep(kn, kt, m_min, r_min, coordination=6):
-    """Conservative (Gershgorin) bound on the velocity-Verlet stability limit.
+def critical_timestep(kn, kt, m_min, r_min, coordination=6, zeta_n=0.0, zeta_t=0.0,
+                      zeta=0.0):
+    """Lower bound on the velocity-Verlet stability limit (Gershgorin, with damping).
 
     The largest contact-network frequency obeys
     omega_max^2 <= 2 z (kn + 3 kt) / m_min for discs (I = m R^2/2, so a tangential
     contact spring acts on an effective mass m/3 through translation plus rotation);
-    Verlet is stable for dt < 2 / omega_max.  The true limit is larger; see
-    docs/performance.md for measured limits.
+    the dashpots give a damping rate gamma <= (2 z (zeta_n + 3 zeta_t) + zeta) / m_min
+    by the same bound.  A damped oscillator integrated by Verlet with the damping at the
+    (half-step or predicted) velocity is stable for
+    dt < (2 / omega) (sqrt(1 + xi^2) - xi),  xi = gamma / (2 omega),
+    which is what is returned.  Measured limits (docs/performance.md,
+    benchmarks/stability_limit.py, kt/kn = 10..100): 0.99-1.09 x this for a binary
+    contact with ``coordination=1`` (where the Gershgorin bound is exact), 1.24-1.61 x
+    this for a dense triangular lattice with ``coordination=6``.
+    Without damping (zeta_n = zeta_t = zeta = 0) this is the undamped bound 2/omega_max.
     """
     w2 = 2.0 * coordination * (kn + 3.0 * kt) / m_min
-    return float(2.0 / np.sqrt(w2))
+    w = np.sqrt(w2)
+    gamma = (2.0 * coordination * (zeta_n + 3.0 * zeta_t) + zeta) / m_min
+    xi = gamma / (2.0 * w)
+    return float(2.0 / w * (np.sqrt(1.0 + xi * xi) - xi))
+
+
+#: dt above RAISE_FACTOR x critical_timestep (coordination 6) is refused: the smallest
+#: measured limit (dense lattice, verlet-predicted, kt/kn = 100) is 1.24 x the estimate
+RAISE_FACTOR = 1.2
+#: dt above WARN_FRACTION x critical_timestep gives a TimestepWarning
+WARN_FRACTION = 0.5
 
 
 def odd_modulus_prediction(mu, eps, G, spinning=True, Omega=None):
