@@ -55,6 +55,49 @@ class PointLoad:
         return f"PointLoad(indices={self.indices.tolist()}, force={self.force.tolist()})"
 
 
+class GranularLogger:
+    """Log line per call in reduced units: time, step, energies, mean spin, stresses.
+
+    Columns: t, step, Ekin (translational + rotational), Eel (elastic energy of the
+    springs), mean angular velocity, sigma_xx, sigma_yy, sigma_xy (symmetric IK stress).
+    """
+
+    def __init__(self, dyn, atoms, logfile, mode="a"):
+        import sys
+        self.dyn, self.atoms = dyn, atoms
+        self._own = False
+        if logfile == "-":
+            self.fd = sys.stdout
+        elif isinstance(logfile, str):
+            self.fd = open(logfile, mode)
+            self._own = True
+        else:
+            self.fd = logfile
+        self.fd.write(f"{'t':>12} {'step':>10} {'Ekin':>12} {'Eel':>12} {'<omega>':>12} "
+                      f"{'s_xx':>12} {'s_yy':>12} {'s_xy':>12}\n")
+
+    def __call__(self):
+        a = self.atoms
+        I = 0.5 * a.get_masses() * a.arrays["radii"] ** 2
+        w = a.arrays["angular_velocities"]
+        ek = a.get_kinetic_energy() + 0.5 * float(I @ w**2)
+        s = a.get_stress()
+        self.fd.write(f"{self.dyn.time:12.4f} {self.dyn.nsteps:10d} {ek:12.5e} "
+                      f"{a.get_potential_energy():12.5e} {w.mean():12.5e} {s[0]:12.5e} "
+                      f"{s[1]:12.5e} {s[5]:12.5e}\n")
+        self.fd.flush()
+
+    def close(self):
+        if self._own:
+            self.fd.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
 class DrivenDynamics(MolecularDynamics):
     """Velocity-Verlet dynamics of chiral-friction discs under a drive.
 
@@ -100,8 +143,10 @@ class DrivenDynamics(MolecularDynamics):
         self.drive.check(atoms)
         self.loads = list(loads or [])
         self.scheme = scheme
-        super().__init__(atoms, timestep, trajectory=trajectory, logfile=logfile,
+        super().__init__(atoms, timestep, trajectory=trajectory, logfile=None,
                          loginterval=loginterval, append_trajectory=append_trajectory)
+        if logfile:
+            self.attach(self.closelater(GranularLogger(self, atoms, logfile)), loginterval)
         self.calc = atoms.calc
         self.engine = self.calc.get_engine(atoms)
         self.calc.push_state(atoms)
