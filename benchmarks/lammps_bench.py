@@ -276,6 +276,7 @@ def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t
         "px": px, "py": py,
         "xy_tilt_end": xy,
         "xy_tilt_expected": strain * ly * math.sin(2 * math.pi * (steps * dt) / period),
+        "loadavg_1min_end": os.getloadavg()[0],  # >1 on this 2-core box: timings disturbed
         "lammps_version": lmp.version(),
     }
     lmp.close()
@@ -285,13 +286,26 @@ def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t
 # --------------------------------------------------------------------------
 # public entry point: subprocess per N (RSS is per N)
 # --------------------------------------------------------------------------
+_PYTHON_CACHE: list = []
+
+
 def _python_with_lammps() -> str:
-    """An interpreter that can import lammps: this one, else the venv's."""
-    if lammps_importable():
-        return sys.executable
-    py = venv_dir() / "bin" / "python"
-    if py.exists():
-        return str(py)
+    """An interpreter that can run LAMMPS: this one if it can, else the venv's.
+
+    Probed in a subprocess (constructing a LAMMPS instance here would MPI_Init
+    the parent and the library may only fail to load at construction time).
+    """
+    if _PYTHON_CACHE:
+        return _PYTHON_CACHE[0]
+    probe = ("import sys; sys.path.insert(0, %r); import lammps_bench as b; b._preload_mpi(); "
+             "from lammps import lammps; "
+             "lammps(cmdargs=['-log','none','-screen','none','-nocite']).close()" % str(HERE))
+    candidates = [sys.executable, str(venv_dir() / "bin" / "python")]
+    for py in candidates:
+        if Path(py).exists() and subprocess.run(
+                [py, "-c", probe], env=_child_env(py), capture_output=True).returncode == 0:
+            _PYTHON_CACHE.append(py)
+            return py
     raise RuntimeError(
         f"LAMMPS not importable and no venv at {venv_dir()}; run "
         f"`bash {HERE / 'lammps_env.sh'}` (or set {VENV_ENV_VAR})")
@@ -356,7 +370,15 @@ def main(argv=None):
     ap.add_argument("--json", type=str, default=None)
     ap.add_argument("--single", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--params", type=str, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--print-input", type=int, metavar="N", default=None,
+                    help="print the LAMMPS input for N discs and exit")
     a = ap.parse_args(argv)
+
+    if a.print_input is not None:
+        _, lx, ly, _, _ = triangular_lattice(a.print_input)
+        print("\n".join(lammps_input(lx, ly, dt=a.dt, kt=a.kt, remap=a.remap)))
+        print(f"run 0\nrun {a.warmup} post no\nrun {a.steps} pre no post no   # timed")
+        return 0
 
     if a.single is not None:  # child mode
         os.environ["OMP_NUM_THREADS"] = "1"

@@ -4,7 +4,7 @@ Layers (as in jax-md): :mod:`chiralgran.cell` (space), :mod:`chiralgran.calculat
 ``_friction.pxd`` (energy/forces), :mod:`chiralgran.dynamics` and
 :mod:`chiralgran.drives` (simulate).  See docs/model.md for every equation.
 """
-from . import build, strain, theory
+from . import build, checkpoint, export, h5md, measure, strain, theory
 from .calculator import ChiralGranular
 from .cell import Cell
 from .drives import BoundaryShear, Drive, NoDrive, OscillatoryShear, SteadyShear
@@ -12,6 +12,6 @@ from .dynamics import DrivenDynamics, PointLoad, SimulationError, TimestepWarnin
 
 __version__ = "0.1.0"
 
-__all__ = ["build", "strain", "theory", "ChiralGranular", "Cell", "Drive", "NoDrive",
+__all__ = ["build", "measure", "strain", "theory", "ChiralGranular", "Cell", "Drive", "NoDrive",
            "OscillatoryShear", "SteadyShear", "BoundaryShear", "DrivenDynamics", "PointLoad",
            "SimulationError", "TimestepWarning", "__version__"]

@@ -12,6 +12,7 @@ import os
 import sys
 import time
 import warnings
+from . import cli_data
 
 __all__ = ["main", "build_parser", "DEFAULT_SCENE"]
 
@@ -165,23 +166,7 @@ def cmd_demo(args):
 
 
 # ---------------------------------------------------------------------- stubs
-def _stub(name, helptext):
-    def add(sub):
-        p = sub.add_parser(name, help=f"{helptext} (not implemented yet)")
-        p.set_defaults(func=lambda args: _not_implemented(name))
-    return add
-
-
-def _not_implemented(name):
-    print(f"chiralgran {name}: not implemented yet", file=sys.stderr)
-    return 2
-
-
-COMMANDS = [_add_moduli, _add_demo,
-            _stub("run", "run a simulation from a config file"),
-            _stub("view", "view a trajectory"),
-            _stub("info", "describe a trajectory or checkpoint"),
-            _stub("resume", "resume a run from a checkpoint")]
+COMMANDS = [_add_moduli, _add_demo, cli_data.add_subparsers]
 
 
 def build_parser():

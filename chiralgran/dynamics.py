@@ -15,6 +15,7 @@ from . import theory
 from .calculator import ChiralGranular
 from .drives import Drive, NoDrive
 from .strain import deformation_gradient
+from .validation import check_overlaps
 
 __all__ = ["DrivenDynamics", "PointLoad", "SimulationError", "TimestepWarning", "SCHEMES"]
 
@@ -123,12 +124,15 @@ class DrivenDynamics(MolecularDynamics):
     max_overlap : float
         Stop with :class:`SimulationError` when an overlap exceeds this fraction of the
         smaller radius.
+    initial_overlap : float or None
+        Refuse to start when an initial overlap exceeds this fraction of the smaller
+        radius (None: no check).
     trajectory, logfile, loginterval, append_trajectory
         As in ASE.
     """
 
     def __init__(self, atoms, timestep, drive=None, loads=None, scheme="verlet",
-                 affine_start=True, check_timestep=True, max_overlap=1.0,
+                 affine_start=True, check_timestep=True, max_overlap=1.0, initial_overlap=0.5,
                  trajectory=None, logfile=None, loginterval=1, append_trajectory=False):
         if not isinstance(atoms.calc, ChiralGranular):
             raise TypeError("atoms.calc must be a chiralgran.ChiralGranular calculator: "
@@ -141,6 +145,8 @@ class DrivenDynamics(MolecularDynamics):
         if not isinstance(self.drive, Drive):
             raise TypeError(f"drive must be a chiralgran Drive, got {type(drive).__name__}")
         self.drive.check(atoms)
+        if initial_overlap is not None:
+            check_overlaps(atoms, initial_overlap)
         self.loads = list(loads or [])
         self.scheme = scheme
         super().__init__(atoms, timestep, trajectory=trajectory, logfile=None,

@@ -20,8 +20,11 @@ Layout (T frames, N discs, everything float64 unless noted)::
         i, j (int32), s, fn, ft (float64), state (uint8: 1 stick, 2/3 slide +/-)  flat
 
 Every ``step``/``time`` dataset is the same HDF5 dataset, hard-linked into each element.
-Datasets are chunked and compressed (gzip by default, or lzf); the file is flushed after
-every frame, so a killed run leaves every frame written so far readable.
+Per-frame series are chunked one frame per chunk (each chunk written once) and compressed
+(gzip by default, or lzf); the flat contact datasets are chunked uncompressed (their last
+chunk is rewritten in place).  The file is flushed after every frame, so a killed run
+leaves every frame written so far readable; a last frame torn by a kill during a flush
+is skipped by the reader and dropped by an appending writer.
 
 ``H5MDWriter`` is an ASE-style observer::
 
@@ -104,11 +107,15 @@ class H5MDWriter:
         gzip level.
     velocities, forces : bool
         Store velocity, force and torque.
+    frames_per_chunk : int
+        Frames per HDF5 chunk of the per-particle series.  1 keeps the per-frame flush
+        cheap (a flush recompresses the partly filled last chunk); raise it for better
+        compression of small systems written rarely.
     """
 
     def __init__(self, path, atoms, dyn=None, mode="w", contacts=False, observables=None,
                  default_observables=True, compression="gzip", compression_opts=4,
-                 velocities=True, forces=True, author=None):
+                 velocities=True, forces=True, author=None, frames_per_chunk=1):
         if mode not in ("w", "a"):
             raise ValueError(f"mode must be 'w' or 'a', got {mode!r}")
         self.path = os.fspath(path)
@@ -127,6 +134,7 @@ class H5MDWriter:
                           and (forces or k not in ("force", "torque"))]
         self._pair_forces = False
         self._obs_nan = []
+        self._frames_per_chunk = max(1, int(frames_per_chunk))
         if self.contacts and dyn is not None:
             eng = dyn.engine
             # fn/ft are only recorded by the force loop when store_pair is set; the
@@ -139,13 +147,24 @@ class H5MDWriter:
             self._open_existing()
         else:
             self._create(author)
+        self._cache()
         self.file.flush()
+
+    def _cache(self):
+        f = self.file
+        part = f["particles/all"]
+        self._ds = {name: part[name]["value"] for name in self._elements}
+        self._ds["box"] = part["box/edges/value"]
+        self._obs_ds = {name: f["observables"][name]["value"]
+                        for name in list(self.observables) + self._obs_nan}
+        self._cont = ({name: f["chiralgran/contacts"][name]
+                       for name in list(_CONTACT_FIELDS) + ["offset", "count"]}
+                      if self.contacts else None)
 
     # ------------------------------------------------------------------ layout
     def _chunk(self, tail, itemsize=8):
-        per = int(np.prod(tail)) * itemsize if tail else itemsize
-        frames = int(max(1, min(256, (256 * 1024) // max(per, 1))))
-        return (frames,) + tuple(tail)
+        # few frames per chunk: every flush recompresses the partly filled last chunk
+        return (self._frames_per_chunk,) + tuple(tail)
 
     def _series(self, group, name, tail, dtype=np.float64):
         g = group.require_group(name)
@@ -200,8 +219,10 @@ class H5MDWriter:
                 cg.create_dataset(name, shape=(0,), maxshape=(None,), dtype=np.int64,
                                   chunks=(1024,))
             for name, dt in _CONTACT_FIELDS.items():
+                # uncompressed: a partly filled chunk is rewritten in place at every
+                # flush, so a kill during a flush cannot tear the frames before it
                 cg.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dt,
-                                  chunks=(16384,), **self._comp)
+                                  chunks=(4096,))
 
     def _parameters(self):
         from . import __version__
@@ -239,19 +260,25 @@ class H5MDWriter:
         # series in the file that this writer does not compute get NaN, to stay aligned
         self._obs_nan = sorted(have - set(self.observables))
         self.contacts = self.contacts and "chiralgran/contacts" in f
-        if self.dyn is not None and len(self._step):
-            keep = int(np.searchsorted(self._step[:], self.dyn.nsteps, side="right"))
-            if keep < len(self._step):
-                self._truncate(keep)
+        keep = _readable_frames(f)
+        if self.dyn is not None and keep:
+            keep = min(keep, int(np.searchsorted(self._step[:keep], self.dyn.nsteps,
+                                                 side="right")))
+        if keep < len(self._step) or any(ds.shape[0] != keep for ds in self._values()):
+            self._truncate(keep)
 
     def _truncate(self, nframes):
         """Keep the first ``nframes`` frames (after a resume from an earlier checkpoint)."""
         f = self.file
         cont = f["chiralgran/contacts"] if "chiralgran/contacts" in f else None
-        if cont is not None and len(cont["offset"]) > nframes:
-            flat = int(cont["offset"][nframes])
+        if cont is not None:
+            if len(cont["offset"]) > nframes:
+                flat = int(cont["offset"][nframes])
+            else:
+                flat = (int(cont["offset"][nframes - 1]) + int(cont["count"][nframes - 1])
+                        if nframes else 0)
             for name in _CONTACT_FIELDS:
-                cont[name].resize((flat,))
+                cont[name].resize((min(flat, cont[name].shape[0]),))
             cont["offset"].resize((nframes,))
             cont["count"].resize((nframes,))
         for ds in self._values():
@@ -286,8 +313,6 @@ class H5MDWriter:
         else:
             step = nframe
             time = float(atoms.info.get("time", step))
-        f = self.file
-        part = f["particles/all"]
         res = getattr(atoms.calc, "results", {}) if atoms.calc is not None else {}
         data = {"position": atoms.positions[:, :2],
                 "velocity": atoms.get_velocities()[:, :2],
@@ -298,12 +323,12 @@ class H5MDWriter:
         tq = res.get("torques")
         data["torque"] = np.asarray(tq) if tq is not None else np.full(self.n, np.nan)
         for name in self._elements:
-            self._append(part[name]["value"], data[name])
-        self._append(part["box/edges/value"], atoms.cell.array[:2, :2])
+            self._append(self._ds[name], data[name])
+        self._append(self._ds["box"], atoms.cell.array[:2, :2])
         for name, fn in self.observables.items():
-            self._append(f["observables"][name]["value"], np.asarray(fn(atoms), float))
+            self._append(self._obs_ds[name], np.asarray(fn(atoms), float))
         for name in self._obs_nan:
-            ds = f["observables"][name]["value"]
+            ds = self._obs_ds[name]
             self._append(ds, np.full(ds.shape[1:], np.nan))
         if self.contacts:
             self._write_contacts()
@@ -312,7 +337,7 @@ class H5MDWriter:
         self.file.flush()
 
     def _write_contacts(self):
-        cont = self.file["chiralgran/contacts"]
+        cont = self._cont
         if self.dyn is None:
             ii = np.zeros(0, np.int32)
             sel = dict(i=ii, j=ii, s=np.zeros(0), state=np.zeros(0, np.uint8),
@@ -355,6 +380,45 @@ class H5MDWriter:
             pass
 
 
+def _value_datasets(f):
+    part = f["particles/all"]
+    out = [part[k]["value"] for k in part
+           if isinstance(part[k], h5py.Group) and "value" in part[k]]
+    out.append(part["box/edges/value"])
+    if "observables" in f:
+        out += [f["observables"][k]["value"] for k in f["observables"]]
+    return out
+
+
+def _readable_frames(f, check=None):
+    """Number of complete frames: every series has them and the last ``check`` frames
+    (default: one chunk plus one) can be read (a kill during a flush may leave the frame
+    being written torn)."""
+    if check is None:
+        check = 1 + max((ds.chunks or (1,))[0] for ds in _value_datasets(f))
+    n = min([f["particles/all/position/step"].shape[0],
+             f["particles/all/position/time"].shape[0]]
+            + [ds.shape[0] for ds in _value_datasets(f)])
+    cont = f["chiralgran/contacts"] if "chiralgran/contacts" in f else None
+    if cont is not None:
+        n = min(n, cont["offset"].shape[0], cont["count"].shape[0])
+    k = n
+    while k > 0 and n - k < check:
+        try:
+            for ds in _value_datasets(f):
+                ds[k - 1]
+            if cont is not None:
+                a, c = int(cont["offset"][k - 1]), int(cont["count"][k - 1])
+                for name in _CONTACT_FIELDS:
+                    if cont[name].shape[0] < a + c:
+                        raise OSError("contacts incomplete")
+                    cont[name][a: a + c]
+            break
+        except OSError:
+            k -= 1
+    return k
+
+
 class H5MDReader:
     """Random access to the frames of an H5MD file written by :class:`H5MDWriter`.
 
@@ -377,11 +441,8 @@ class H5MDReader:
             raise ValueError(f"{self.path} is not an H5MD trajectory (no h5md group or "
                              "particles/all/position)")
         part = self.file["particles/all"]
-        # a frame is complete once its step was written (the writer appends it last)
-        self.nframes = int(min([part["position/step"].shape[0]]
-                               + [part[k]["value"].shape[0] for k in part
-                                  if isinstance(part[k], h5py.Group) and "value" in part[k]]
-                               + [part["box/edges/value"].shape[0]]))
+        # complete frames: the writer appends the step last; a torn last frame is skipped
+        self.nframes = _readable_frames(self.file)
         self.n = int(part["radius"].shape[0])
         self.radius = part["radius"][:]
         self.mass = part["mass"][:]

@@ -22,7 +22,8 @@ def check_positive(name, value, allow_zero=True):
     v = float(value)
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         need = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be finite and {need}, got {value!r}")
+        raise ValueError(f"{name} must be finite and {need}, got {value!r}: pass a finite "
+                         f"{name} {need}")
     return v
 
 
@@ -83,6 +84,7 @@ def check_overlaps(atoms, max_overlap=0.5):
     from scipy.spatial import cKDTree
 
     max_overlap = check_positive("max_overlap", max_overlap)
+    check_atoms(atoms)              # finite positions, radii > 0, valid cell first
     n = len(atoms)
     if n < 2:
         return 0.0

@@ -69,7 +69,8 @@ def figure(rows, path):
         pts = sorted((r["params"]["kt"], r["KoG"]) for r in rows
                      if r["params"]["phi"] == phi and r["params"]["eps"] == 0.6
                      and r["linear"] and r["params"]["n"] == 8
-                     and set(r["change"]) <= {"kt", "step", "phi"})
+                     and set(r["change"]) <= {"kt", "step", "phi"}
+                     and r["params"]["step"] <= 1e-4)
         if pts:
             ax.plot(*zip(*pts), mk + "-", label=f"phi={phi}")
     ax.axhline(0.4, color="k", ls="--", lw=0.8, label="paper / mu(1-eps)")
@@ -87,9 +88,15 @@ def figure(rows, path):
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--from-json", action="store_true",
+                    help="redraw the table and figure from docs/figures/sensitivity.json")
     a = ap.parse_args()
-    with ProcessPoolExecutor(a.workers) as ex:
-        rows = list(ex.map(one, ROWS))
+    if a.from_json:
+        with open(os.path.join(OUT, "sensitivity.json")) as fh:
+            rows = json.load(fh)
+    else:
+        with ProcessPoolExecutor(a.workers) as ex:
+            rows = list(ex.map(one, ROWS))
     os.makedirs(OUT, exist_ok=True)
     with open(os.path.join(OUT, "sensitivity.json"), "w") as fh:
         json.dump(rows, fh, indent=1, default=float)

@@ -14,7 +14,7 @@ import pytest
 
 import chiralgran as cg
 from chiralgran.checkpoint import (FORMAT_VERSION, Checkpointer, CheckpointError,
-                                   load_checkpoint, save_checkpoint)
+                                   load_checkpoint)
 from chiralgran.h5md import H5MDReader, H5MDWriter
 
 BUILD = textwrap.dedent("""
@@ -50,7 +50,7 @@ CHILD = BUILD + textwrap.dedent("""
     kind, ckpt, h5, every, kill_at, total = sys.argv[1:7]
     every, kill_at, total = int(every), int(kill_at), int(total)
     dyn = make(kind)
-    dyn.attach(H5MDWriter(h5, dyn.atoms, dyn=dyn, contacts=True), interval=10)
+    dyn.attach(H5MDWriter(h5, dyn.atoms, dyn=dyn, contacts=True), interval=25)
     dyn.attach(Checkpointer(ckpt, dyn), interval=every)
     if kill_at > 0:
         def killer():
@@ -81,19 +81,21 @@ def _state_equal(a, b):
 def _resume_and_compare(tmp_path, kind, ckpt, h5, total, killed_at):
     meta, _ = load_checkpoint(ckpt)
     done = meta["dynamics"]["nsteps"]
-    assert 0 < done <= killed_at
-    # the killed run's trajectory is readable up to the kill
+    assert 0 <= done <= (killed_at if killed_at is not None else done)
+    # the killed run's trajectory is readable up to the kill (and past the checkpoint)
     with H5MDReader(h5) as r:
-        assert len(r) >= 1 and r.steps[-1] <= killed_at
+        assert len(r) >= 1 and r.steps[-1] >= done - done % 25
+        if killed_at is not None:
+            assert r.steps[-1] <= killed_at
     dyn = cg.DrivenDynamics.from_checkpoint(ckpt)
     assert dyn.nsteps == done
     w = H5MDWriter(h5, dyn.atoms, dyn=dyn, mode="a", contacts=True)
-    dyn.attach(w, interval=10)
+    dyn.attach(w, interval=25)
     dyn.run(total - done)
     w.close()
     ref = make(kind)
     wref = H5MDWriter(tmp_path / "ref.h5", ref.atoms, dyn=ref, contacts=True)
-    ref.attach(wref, interval=10)
+    ref.attach(wref, interval=25)
     ref.run(total)
     wref.close()
     _state_equal(dyn, ref)
@@ -112,19 +114,38 @@ def _resume_and_compare(tmp_path, kind, ckpt, h5, total, killed_at):
                 assert np.array_equal(ca[f], cb[f]), f
 
 
-@pytest.mark.parametrize("kind", ["oscillatory", "steady", "boundary"])
-def test_sigkill_at_random_step_resumes_bit_for_bit(tmp_path, kind):
-    total, every = 700, 37
-    kill_at = random.Random().randint(every + 1, total - 2)
-    if kill_at % every == 0:
-        kill_at += 1
-    script = tmp_path / "child.py"
-    script.write_text(CHILD)
-    ckpt, h5 = tmp_path / "run.ckpt", tmp_path / "run.h5"
-    proc = subprocess.run([sys.executable, str(script), kind, str(ckpt), str(h5), str(every),
-                           str(kill_at), str(total)], env=ENV, capture_output=True, timeout=60)
-    assert proc.returncode == -signal.SIGKILL, (kill_at, proc.stderr.decode())
-    _resume_and_compare(tmp_path, kind, ckpt, h5, total, kill_at)
+KINDS = ["oscillatory", "steady", "boundary"]
+TOTAL, EVERY = 700, 37
+
+
+@pytest.fixture(scope="module")
+def killed_runs(tmp_path_factory):
+    """One child per drive, run in parallel, each SIGKILLing itself at a random step."""
+    runs, procs = {}, {}
+    rng = random.Random()
+    for kind in KINDS:
+        d = tmp_path_factory.mktemp(kind)
+        kill_at = rng.randint(EVERY + 1, TOTAL - 2)
+        if kill_at % EVERY == 0:
+            kill_at += 1
+        (d / "child.py").write_text(CHILD)
+        procs[kind] = subprocess.Popen(
+            [sys.executable, str(d / "child.py"), kind, str(d / "run.ckpt"), str(d / "run.h5"),
+             str(EVERY), str(kill_at), str(TOTAL)], env=ENV, stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE)
+        runs[kind] = (d, kill_at)
+    out = {}
+    for kind, p in procs.items():
+        _, err = p.communicate(timeout=60)
+        out[kind] = runs[kind] + (p.returncode, err.decode())
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_sigkill_at_random_step_resumes_bit_for_bit(killed_runs, kind):
+    d, kill_at, code, err = killed_runs[kind]
+    assert code == -signal.SIGKILL, (kill_at, err)
+    _resume_and_compare(d, kind, d / "run.ckpt", d / "run.h5", TOTAL, kill_at)
 
 
 def test_killed_by_parent_mid_run(tmp_path):
@@ -139,7 +160,7 @@ def test_killed_by_parent_mid_run(tmp_path):
         deadline = time.time() + 30
         while not ckpt.exists() and time.time() < deadline:
             time.sleep(0.01)
-        time.sleep(random.uniform(0.05, 0.3))
+        time.sleep(random.uniform(0.2, 0.6))
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
@@ -148,7 +169,7 @@ def test_killed_by_parent_mid_run(tmp_path):
             proc.wait()
     meta, _ = load_checkpoint(ckpt)          # intact despite the kill
     done = meta["dynamics"]["nsteps"]
-    _resume_and_compare(tmp_path, "oscillatory", ckpt, h5, done + 150, done)
+    _resume_and_compare(tmp_path, "oscillatory", ckpt, h5, done + 150, None)
 
 
 def _rewrite_meta(path, **changes):

@@ -182,12 +182,6 @@ def test_emergent_spin():
 
 
 # ---------------------------------------------------------------------- CLI
-def test_cli_stubs(capsys):
-    for name in ("run", "view", "info", "resume"):
-        assert main([name]) == 2
-        assert "not implemented yet" in capsys.readouterr().err
-
-
 def test_cli_moduli_json(tmp_path, capsys):
     rc = main(["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "30", "--relax", "2",
                "--average", "2", "--nsteps", "2", "--modes", "23", "--json", "--quiet",

@@ -1,0 +1,286 @@
+"""H5MD trajectories, extxyz export, the quick-look viewer and the data CLI."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+
+import chiralgran as cg
+from chiralgran import cli_data
+from chiralgran.export import write_extxyz
+from chiralgran.h5md import H5MDReader, H5MDWriter, read_h5md
+from chiralgran.scene import SceneError, load_scene, parse_scene
+
+
+def make(n=6):
+    a = cg.build.triangular_lattice(n, n, 0.93)
+    rng = np.random.default_rng(3)
+    v = np.zeros((len(a), 3))
+    v[:, :2] = rng.normal(0, 0.05, (len(a), 2))
+    a.set_velocities(v)
+    a.calc = cg.ChiralGranular(eps=0.3, zeta_n=0.5, nthreads=1)
+    return cg.DrivenDynamics(a, 0.05, drive=cg.OscillatoryShear(0.08, 10.0))
+
+
+# ---------------------------------------------------------------------- H5MD
+def test_h5md_layout_and_roundtrip(tmp_path):
+    dyn = make()
+    path = tmp_path / "run.h5"
+    w = H5MDWriter(path, dyn.atoms, dyn=dyn, contacts=True, compression="lzf",
+                   observables={"stress": lambda a: a.calc.get_stress_full(a)})
+    dyn.attach(w, interval=20)
+    dyn.run(200)
+    w.close()
+    with h5py.File(path, "r") as f:
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        assert f["h5md/creator"].attrs["name"] == "chiralgran"
+        box = f["particles/all/box"]
+        assert box.attrs["dimension"] == 2
+        assert [b.decode() if isinstance(b, bytes) else b for b in box.attrs["boundary"]] \
+            == ["periodic", "periodic"]
+        assert f["particles/all/box/edges/value"].shape == (11, 2, 2)
+        for name in ("position", "velocity", "force"):
+            assert f[f"particles/all/{name}/value"].shape == (11, 36, 2)
+        for name in ("angle", "angular_velocity", "torque"):
+            assert f[f"particles/all/{name}/value"].shape == (11, 36)
+        assert f["particles/all/position/value"].compression == "lzf"
+        assert f["particles/all/radius"].shape == (36,)
+        assert list(f["particles/all/angle/step"][:]) == list(range(0, 201, 20))
+        assert f["observables/stress/value"].shape == (11, 2, 2)
+        assert json.loads(f["parameters"].attrs["chiralgran"])["drive"]["type"] == "oscillatory"
+    frames = read_h5md(path)
+    assert len(frames) == 11
+    last = frames[-1]
+    assert last.info["step"] == 200 and last.info["time"] == pytest.approx(10.0)
+    assert np.array_equal(last.positions, dyn.atoms.positions)
+    assert np.array_equal(last.get_velocities(), dyn.atoms.get_velocities())
+    for key in ("radii", "angles", "angular_velocities"):
+        assert np.array_equal(last.arrays[key], dyn.atoms.arrays[key])
+    assert np.array_equal(last.get_forces(), dyn.atoms.get_forces())
+    assert np.array_equal(last.cell.array, dyn.atoms.cell.array)
+    assert read_h5md(path, -1).info["step"] == 200
+    assert [a.info["step"] for a in read_h5md(path, "::5")] == [0, 100, 200]
+    with H5MDReader(path) as r:
+        c = r.contacts(-1)
+        i, j, _, s, st, fn, ft = dyn.engine.pairs()
+        m = st != 0
+        assert np.array_equal(c["i"], i[m]) and np.array_equal(c["s"], s[m])
+        assert np.array_equal(c["fn"], fn[m]) and np.all(np.abs(c["fn"]) > 0)
+        assert np.all(np.isnan(r.contacts(0)["fn"]))     # no pair forces before the writer
+
+
+def test_h5md_append_and_resume_truncation(tmp_path):
+    dyn = make()
+    path = tmp_path / "run.h5"
+    w = H5MDWriter(path, dyn.atoms, dyn=dyn)
+    dyn.attach(w, interval=10)
+    dyn.run(30)
+    ck = dyn.checkpoint(tmp_path / "c.ckpt")
+    dyn.run(25)                      # frames 40, 50 were written after the checkpoint
+    w.close()
+    assert read_h5md(path, -1).info["step"] == 50
+    back = cg.DrivenDynamics.from_checkpoint(ck)
+    w2 = H5MDWriter(path, back.atoms, dyn=back, mode="a")
+    assert list(w2._step[:]) == [0, 10, 20, 30]          # frames after the checkpoint dropped
+    back.attach(w2, interval=10)
+    back.run(25)
+    w2.close()
+    with H5MDReader(path) as r:
+        assert list(r.steps) == [0, 10, 20, 30, 40, 50]
+    with pytest.raises(ValueError, match="holds 36 particles"):
+        H5MDWriter(path, cg.build.triangular_lattice(4, 4, 0.9), mode="a")
+
+
+def test_h5md_frames_survive_sigkill(tmp_path):
+    script = tmp_path / "child.py"
+    script.write_text(textwrap.dedent(f"""
+        import os, signal, sys
+        sys.path.insert(0, {os.path.dirname(__file__)!r})
+        from test_data_io import make
+        from chiralgran.h5md import H5MDWriter
+        dyn = make()
+        dyn.attach(H5MDWriter(sys.argv[1], dyn.atoms, dyn=dyn, contacts=True), interval=7)
+        dyn.attach(lambda: dyn.nsteps == 60 and os.kill(os.getpid(), signal.SIGKILL),
+                   interval=1)
+        dyn.run(1000)
+    """))
+    path = tmp_path / "k.h5"
+    proc = subprocess.run([sys.executable, str(script), str(path)], capture_output=True,
+                          timeout=60)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
+    frames = read_h5md(path)
+    assert [f.info["step"] for f in frames] == list(range(0, 57, 7))
+    assert all(np.all(np.isfinite(f.positions)) for f in frames)
+
+
+# ---------------------------------------------------------------------- extxyz
+def test_extxyz_roundtrip(tmp_path):
+    import ase.io
+    dyn = make()
+    dyn.run(50)
+    frames = [dyn.atoms.copy()]
+    frames[0].calc = None
+    dyn.run(10)
+    write_extxyz(tmp_path / "a.extxyz", [frames[0], dyn.atoms])
+    back = ase.io.read(tmp_path / "a.extxyz", ":")
+    assert len(back) == 2
+    b = back[-1]
+    for key in ("radii", "angles", "angular_velocities"):
+        assert np.allclose(b.arrays[key], dyn.atoms.arrays[key], rtol=0, atol=1e-7), key
+    assert np.array_equal(b.arrays["Radius"], dyn.atoms.arrays["radii"])
+    assert np.allclose(b.arrays["Spin"], dyn.atoms.arrays["angular_velocities"], atol=1e-7)
+    assert np.allclose(b.positions, dyn.atoms.positions, atol=1e-7)
+    assert np.allclose(b.get_forces(), dyn.atoms.get_forces(), atol=1e-7)
+    assert np.allclose(b.cell.array, dyn.atoms.cell.array, atol=1e-7)
+    assert list(b.pbc) == [True, True, False]
+    assert "Radius" in open(tmp_path / "a.extxyz").readlines()[1]
+
+
+# ---------------------------------------------------------------------- viewer
+def test_view_png_and_gif(tmp_path):
+    from chiralgran.view import quantity, save_animation, save_png
+    dyn = make()
+    w = H5MDWriter(tmp_path / "v.h5", dyn.atoms, dyn=dyn)
+    dyn.attach(w, interval=20)
+    dyn.run(60)
+    w.close()
+    frames = read_h5md(tmp_path / "v.h5")
+    d = quantity(frames[2], "dangle", frames[1])
+    assert np.allclose(d, (frames[2].arrays["angles"] - frames[1].arrays["angles"]) / 1.0)
+    assert np.allclose(quantity(frames[2], "force"),
+                       np.linalg.norm(frames[2].get_forces(), axis=1))
+    with pytest.raises(ValueError, match="did you mean 'spin'"):
+        quantity(frames[0], "spn")
+    save_png(frames, tmp_path / "a.png", frame=-1, color="dangle")
+    save_animation(frames, tmp_path / "a.gif", color="angle")
+    assert (tmp_path / "a.png").stat().st_size > 1000
+    from PIL import Image
+    assert Image.open(tmp_path / "a.gif").n_frames == len(frames)
+
+
+# ---------------------------------------------------------------------- scenes + CLI
+SCENE = """
+[lattice]
+nx = 6
+ny = 6
+phi = 0.93
+
+[model]
+kt = 10.0
+zeta_n = 0.5
+eps = 0.3
+
+[drive]
+type = "oscillatory"
+amplitude = 0.08
+period = 10.0
+
+[run]
+dt = {dt}
+steps = 300
+check_timestep = {check}
+
+[output]
+h5md = "run.h5"
+interval = 50
+contacts = true
+checkpoint = "run.ckpt"
+checkpoint_interval = 100
+"""
+
+
+@pytest.mark.parametrize("text, msg", [
+    ('[drive]\namplitud = 1', r"unknown key 'scene.drive.amplitud' \(did you mean 'amplitude'\?\)"),
+    ('[lattic]\nnx = 2', r"unknown section 'scene.lattic' \(did you mean 'lattice'\?\)"),
+    ('[lattice]\nnx = 4\nny = 4', r"missing key 'scene.lattice.phi'"),
+    ('[lattice]\nnx = "4"\nny = 4\nphi = 0.9', r"scene.lattice.nx must be an integer"),
+    ('[drive]\ntype = "oscilatory"', r"did you mean 'oscillatory'"),
+    ('[drive]\ntype = "steady"\namplitude = 0.1', r"'scene.drive.amplitude' does not apply "
+                                                  r"to drive type 'steady'.*rate"),
+    ('[drive]\ntype = "oscillatory"\namplitude = 0.1', r"missing key 'scene.drive.period'"),
+    ('[run]\ndt = 0.01\nsteps = -1', r"scene.run.steps must be >= 0"),
+])
+def test_scene_errors(text, msg):
+    import tomllib
+    data = tomllib.loads(text)
+    base = {"lattice": {"nx": 4, "ny": 4, "phi": 0.9}, "run": {"dt": 0.01, "steps": 1}}
+    for k, v in data.items():
+        base[k] = v
+    with pytest.raises(SceneError, match=msg):
+        parse_scene(base)
+
+
+def test_cli_run_info_resume_view(tmp_path, capsys):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SCENE.format(dt=0.05, check="true"))
+    sc = load_scene(scene)
+    assert sc["output"]["h5md"] == str(tmp_path / "run.h5") and sc["model"]["mu"] == 1.0
+    assert cli_data.main(["run", str(scene), "--steps", "200", "-q"]) == 0
+    assert cli_data.main(["run", str(scene), "-q"]) == 2          # outputs exist
+    assert "--overwrite" in capsys.readouterr().err
+    assert cli_data.main(["info", str(tmp_path / "run.ckpt"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["kind"] == "checkpoint" and info["step"] == 200 and info["n"] == 36
+    assert info["target_steps"] == 200
+    assert cli_data.main(["resume", str(tmp_path / "run.ckpt"), "--steps", "100", "-q"]) == 0
+    assert cli_data.main(["info", str(tmp_path / "run.h5"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["frames"] == 7 and info["steps"] == [0, 300]
+    assert info["time"][1] == pytest.approx(15.0) and info["contacts"]
+    assert cli_data.main(["info", str(tmp_path / "run.h5")]) == 0
+    assert "frames: 7" in capsys.readouterr().out
+    # resumed == uninterrupted
+    ref = tmp_path / "ref"
+    ref.mkdir()
+    (ref / "scene.toml").write_text(SCENE.format(dt=0.05, check="true"))
+    assert cli_data.main(["run", str(ref / "scene.toml"), "-q"]) == 0
+    a, b = read_h5md(tmp_path / "run.h5", -1), read_h5md(ref / "run.h5", -1)
+    assert np.array_equal(a.positions, b.positions)
+    assert np.array_equal(a.arrays["angles"], b.arrays["angles"])
+    out = tmp_path / "f.png"
+    assert cli_data.main(["view", str(tmp_path / "run.h5"), "--color", "spin", "-o", str(out),
+                          "-q"]) == 0
+    assert out.stat().st_size > 1000
+
+
+def test_cli_blow_up(tmp_path, capsys):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(SCENE.format(dt=1.5, check="false").replace("phi = 0.93", "phi = 0.95")
+                     .replace("steps = 300", "steps = 5000"))
+    assert cli_data.main(["run", str(scene), "-q"]) == 1
+    err = capsys.readouterr().err
+    assert "blew up: step" in err and "particles" in err and "last good checkpoint" in err
+    info = cli_data.info_dict(tmp_path / "run.ckpt")
+    assert info["step"] % 100 == 0
+    frames = read_h5md(tmp_path / "run.h5")
+    assert all(np.all(np.isfinite(f.positions)) for f in frames)
+
+
+def test_cli_bad_files(tmp_path, capsys):
+    (tmp_path / "x.ckpt").write_bytes(b"PK\x03\x04 garbage")
+    assert cli_data.main(["info", str(tmp_path / "x.ckpt")]) == 2
+    assert "truncated or corrupt" in capsys.readouterr().err
+    assert cli_data.main(["resume", str(tmp_path / "nope.ckpt")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_progress_bar_only_on_a_tty():
+    import io
+
+    class TTY(io.StringIO):
+        def isatty(self):
+            return True
+    for file, quiet, shown in ((TTY(), False, True), (TTY(), True, False),
+                               (io.StringIO(), False, False)):
+        dyn = make()
+        bar = cli_data.ProgressBar(dyn, 400, quiet=quiet, file=file)
+        dyn.attach(bar, interval=cli_data.ProgressBar.interval_for(400))
+        dyn.run(400)
+        bar.close()
+        assert ("step/s" in file.getvalue()) == shown
+        assert bar._done == 400
