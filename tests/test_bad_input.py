@@ -119,7 +119,7 @@ def test_timestep_above_stability_limit():
     with pytest.raises(ValueError, match=r"exceeds the stability estimate.*use dt <="):
         cg.DrivenDynamics(a, 1.0)
     with pytest.warns(cg.TimestepWarning, match="above half the stability estimate"):
-        cg.DrivenDynamics(lattice(kt=10.0), 0.15)
+        cg.DrivenDynamics(lattice(kt=10.0), 0.1)
 
 
 @pytest.mark.parametrize("drive", [cg.OscillatoryShear(0.01, 1.0), cg.SteadyShear(0.01)])
