@@ -545,17 +545,34 @@ cdef class Engine:
             lo = sqrt(self.H[0] * self.H[0] + self.H[2] * self.H[2])
         return area / lo
 
-    def _reduce_and_wrap(self):
-        """Box flip (Lagrange reduction of a2 against a1) and wrapping, list-build time only."""
+    def _reduce_and_wrap(self, int mode=0):
+        """Box flip (Lagrange reduction of a2 against a1) and wrapping, list-build time only.
+
+        A disc wrapped by the image k gets its velocity shifted by the streaming velocity
+        of that image, L H k = V Href k, with V the drive rate the integrator uses for the
+        velocities it holds (docs/model.md, _rates): mode 0 (full-step velocities,
+        central rate) or mode 1 (half-step velocities while stepping, backward rate).
+        Then the relative velocity of every pair is unchanged by the wrap and the
+        peculiar momentum is conserved to round-off.  While stepping with the predicted
+        scheme the stored SLLOD force m A (r - r_ref) of a wrapped disc is moved with it,
+        so the predicted velocity stays consistent too."""
         cdef double a1x, a1y, a2x, a2y, tau, m
         cdef int i
         cdef double fx, fy, kx, ky
         cdef double[:, ::1] p = self.pos
         cdef double[:, ::1] v = self.vel
         cdef double[:, ::1] x0 = self.x0
+        cdef double[:, ::1] ob = self.obuf
+        cdef double[::1] ms = self.mass
         cdef double D[4]
         cdef double Dinv[4]
+        cdef double V[4]
+        cdef double L[4]
+        cdef double A[4]
+        cdef double HV[4]
+        cdef double An[4]
         cdef double sx, sy
+        cdef bint fix_ob = False
         if self.pbcx and self.pbcy:
             a1x = self.H[0]
             a1y = self.H[2]
@@ -572,6 +589,16 @@ cdef class Engine:
                 self.Hprev[3] -= m * self.Hprev[2]
         self._D(self.t, D)
         _mat_inv(D, Dinv)
+        if self.cell_follows_drive:
+            self._rates(self.t, mode, V, L, A)
+            _mat_mul(V, self.Href, HV)
+            if mode == 1 and self.second_order and self.have_onebody and self.sllod \
+                    and self.gkind == G_SIN:
+                # the force F_n of the predictor was evaluated at t_n = t - dt
+                self._rates(self.t - self.dt, 0, V, L, An)
+                fix_ob = True
+        else:
+            memset(HV, 0, 4 * sizeof(double))
         for i in range(self.n):
             fx = self.Hinv[0] * p[i, 0] + self.Hinv[1] * p[i, 1]
             fy = self.Hinv[2] * p[i, 0] + self.Hinv[3] * p[i, 1]
@@ -582,15 +609,19 @@ cdef class Engine:
                 sy = self.H[2] * kx + self.H[3] * ky
                 p[i, 0] -= sx
                 p[i, 1] -= sy
-                v[i, 0] -= self.Hdot[0] * kx + self.Hdot[1] * ky
-                v[i, 1] -= self.Hdot[2] * kx + self.Hdot[3] * ky
+                v[i, 0] -= HV[0] * kx + HV[1] * ky
+                v[i, 1] -= HV[2] * kx + HV[3] * ky
+                if fix_ob:
+                    ob[i, 0] -= ms[i] * (An[0] * sx + An[1] * sy)
+                    ob[i, 1] -= ms[i] * (An[2] * sx + An[3] * sy)
                 if self.use_walls and not self.cell_follows_drive:
                     x0[i, 0] -= Dinv[0] * sx + Dinv[1] * sy
                     x0[i, 1] -= Dinv[2] * sx + Dinv[3] * sy
 
-    def build(self):
-        """Wrap, reduce the cell, and rebuild the Verlet list keeping contact history."""
-        self._reduce_and_wrap()
+    def build(self, int mode=0):
+        """Wrap, reduce the cell, and rebuild the Verlet list keeping contact history.
+        mode: 0 with full-step velocities, 1 with half-step ones (inside ``run``)."""
+        self._reduce_and_wrap(mode)
         self._build()
 
     cdef void _build(self) except *:
@@ -1139,7 +1170,7 @@ cdef class Engine:
                             need = self._needs_rebuild_c(p, pb, rmax)
                     if need:
                         with gil:
-                            self.build()
+                            self.build(1)
                             self._fill_sys(&S, True, pred)
                     if pred:
                         # predicted full-step velocity v_{n+1} ~ v_{n+1/2} + dt/2 a_n for dashpots

@@ -1,0 +1,53 @@
+#!/usr/bin/env python
+"""Large initial overlaps: a compressed lattice (overlap 0.3 R, plus noise: up to 0.39 R)
+stays finite; a random bidisperse packing with overlaps up to 0.45 R relaxes without
+blowing up (elastic energy and overlaps decrease).  Paper law, dt = 0.01, 5000 steps.
+
+    python benchmarks/stress_overlap.py
+"""
+from _stress import PAPER, cg, finish, max_overlap, np, sys
+
+res, checks = {}, {}
+# (a) triangular lattice at spacing 1.7 (overlap 0.3 per contact), undriven, released
+a = 1.7
+ref = cg.build.triangular_lattice(10, 10, 0.9)
+c = a / cg.build.lattice_spacing(0.9)
+rng = np.random.default_rng(3)
+pos = ref.positions[:, :2] * c + rng.normal(0, 0.02, (len(ref), 2))
+atoms = cg.build.discs(pos, 1.0, ref.cell.array[:2, :2] * c)
+atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
+dyn = cg.DrivenDynamics(atoms, 0.01, initial_overlap=0.6)
+e0 = atoms.get_potential_energy()
+ov0 = max_overlap(dyn.engine)
+dyn.run(5000)
+e1 = atoms.get_potential_energy()
+res["lattice"] = dict(initial_max_overlap=ov0, final_max_overlap=max_overlap(dyn.engine),
+                      energy_start=e0, energy_end=e1)
+checks["compressed lattice (0.3 R overlaps): finite, overlaps stay < 0.45 R"] = (
+    np.isfinite(dyn.engine.vel).all() and max_overlap(dyn.engine) < 0.45)
+# (b) random bidisperse packing, overlaps up to 0.45 R (allowed up to initial_overlap)
+L = 20.0
+pos, r = [], []
+for _ in range(20000):        # random sequential addition allowing overlaps <= 0.45 R
+    p, q = rng.uniform(0, L, 2), rng.choice([1.0, 1.4])
+    if pos:
+        d = np.asarray(pos) - p
+        d -= L * np.round(d / L)
+        ov = (np.asarray(r) + q - np.linalg.norm(d, axis=1)) / np.minimum(np.asarray(r), q)
+        if ov.max() > 0.45:
+            continue
+    pos.append(p)
+    r.append(q)
+atoms = cg.build.discs(np.array(pos), np.array(r), (L, L))
+atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
+dyn = cg.DrivenDynamics(atoms, 0.01, initial_overlap=0.6)
+e0 = atoms.get_potential_energy()
+ov0 = max_overlap(dyn.engine)
+dyn.run(5000)
+e1 = atoms.get_potential_energy()
+res["random"] = dict(n=len(atoms), initial_max_overlap=ov0,
+                     final_max_overlap=max_overlap(dyn.engine), energy_start=e0, energy_end=e1)
+checks["random packing (<= 0.45 R overlaps): finite, relaxes (energy halves, overlaps "
+       "shrink)"] = (np.isfinite(dyn.engine.vel).all() and e1 < 0.5 * e0
+                     and max_overlap(dyn.engine) < ov0)
+sys.exit(finish("overlap", res, checks))
