@@ -191,10 +191,11 @@ def report(data):
     rows = data["runs"]
     best = _min_by(rows, lambda r: (r["engine"], r["n"], r["nthreads"], r["variant"]))
     ns = sorted({r["n"] for r in rows if r["variant"] == "default"})
-    lines.append("Throughput (min over repeats; us per particle-step; RSS in bytes/particle)")
+    lines.append("Throughput (min over repeats; us per particle-step; RSS in bytes/particle: "
+                 "peak RSS / N, and dRSS = (peak - RSS after imports) / N)")
     hdr = (f"{'N':>6} | {'cg wall':>8} {'cg cpu':>7} | {'LMP wall':>8} {'LMP cpu':>7} | "
            f"{'LMP/cg wall':>11} {'LMP/cg cpu':>10} | {'cg 2thr':>8} {'OMP x':>6} {'load':>5} | "
-           f"{'cg RSS/N':>8} {'LMP RSS/N':>9}")
+           f"{'cg RSS/N':>8} {'LMP RSS/N':>9} {'cg dRSS/N':>9} {'LMP dRSS/N':>10}")
     lines += [hdr, "-" * len(hdr)]
     for n in ns:
         c = best.get(("chiralgran", n, 1, "default"))
@@ -208,7 +209,8 @@ def report(data):
         lines.append(f"{n:>6} | {f(c, 'us', '8.4f')} {f(c, 'us_cpu', '7.4f')} | "
                      f"{f(l, 'us', '8.4f')} {f(l, 'us_cpu', '7.4f')} | {rw:>11} {rc:>10} | "
                      f"{f(c2, 'us', '8.4f')} {so:>6} {ld:>5} | "
-                     f"{f(c, 'peak_rss_per_particle', '8.0f')} {f(l, 'peak_rss_per_particle', '9.0f')}")
+                     f"{f(c, 'peak_rss_per_particle', '8.0f')} {f(l, 'peak_rss_per_particle', '9.0f')} "
+                     f"{f(c, 'delta_rss_per_particle', '9.0f')} {f(l, 'delta_rss_per_particle', '10.0f')}")
     var = [k for k in best if k[0] == "chiralgran" and k[3] != "default"]
     if var:
         lines.append("")
@@ -254,6 +256,9 @@ def plot(data, path):
     for a in ax:
         a.legend()
         a.grid(True, which="both", alpha=0.3)
+    from matplotlib.ticker import NullFormatter
+    for q in ax:
+        q.xaxis.set_minor_formatter(NullFormatter())
     fig.suptitle("driven triangular lattice, 6 contacts/disc, dt = 0.01 (flat = linear in N)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -148,6 +148,9 @@ def main(argv=None):
         for q in ax[:, col]:
             q.legend(fontsize=8)
             q.grid(True, which="both", alpha=0.3)
+    from matplotlib.ticker import NullFormatter
+    for q in np.ravel(ax):
+        q.xaxis.set_minor_formatter(NullFormatter())
     fig.tight_layout()
     Path(a.fig).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(a.fig, dpi=110)

@@ -83,6 +83,20 @@ cdef struct Sys:
     double* mass      # (n,)
 
 
+cdef struct Kick:
+    # second half kick fused into the per-particle pass of the force evaluation
+    double hdt
+    const double* im      # 1/m
+    const double* iI      # 1/I (0 where I = 0)
+    int rot               # integrate spins
+    int walls             # walls present: their velocity is set to the predicted one
+    double* v
+    double* w
+    const double* vp
+    const unsigned char* mob
+    double* cbuf          # per-chunk NaN/inf probe (nt doubles)
+
+
 cdef inline int _cb(int c, int n, int nc) noexcept nogil:
     """First index of chunk c when 0..n-1 is split into nc contiguous chunks (chunk c is
     [_cb(c), _cb(c + 1))).  Used as lo = _cb(...) inside prange so lo is thread-private."""
@@ -914,12 +928,15 @@ cdef class Engine:
             self.err_info = (int(errbuf[1]), int(errbuf[2]), errbuf[3])
         return code
 
-    cdef int _forces_c(self, Sys* S, bint stepping, bint predicted, double* errbuf) noexcept nogil:
+    cdef int _forces_c(self, Sys* S, bint stepping, bint predicted, double* errbuf,
+                       Kick* K=NULL) noexcept nogil:
         """Forces and torques into fb[0] (interaction) and ob (one-body); no GIL.
 
         With nthreads > 1 the rows of the half list are split statically over the
         threads, each thread scatters into its own buffer, and the buffers are summed in
-        a fixed order (deterministic for a given thread count)."""
+        a fixed order (deterministic for a given thread count).  The thread-buffer sum,
+        the one-body terms and (with K) the second half kick run in one per-particle
+        pass: two OpenMP regions per force evaluation."""
         cdef int n = S.n
         cdef int nt = S.nt
         cdef int i, tid, k, r, c, lo, hi
@@ -934,7 +951,8 @@ cdef class Engine:
         cdef double L[4]
         cdef double A[4]
         cdef double Dd[4]
-        cdef double ux, uy, rx, ry, fxo, fyo
+        cdef double ux, uy, rx, ry, fxo, fyo, fx, fy, tz, bsum
+        cdef bint onebody
         cdef bint drag = self.zeta != 0.0
         cdef bint rdrag = self.zeta_r != 0.0 and (self.friction or self.use_ext)
         cdef bint sllod_acc, use_ext = self.use_ext
@@ -958,13 +976,6 @@ cdef class Engine:
                 memset(fb + tid * stride, 0, stride * sizeof(double))
                 for i in prange(n, schedule='static'):
                     _row(S, i, fb + tid * stride, S.sb + 8 * tid, S.rb + tid * S.rstride, errbuf)
-            # reduce thread buffers (fixed order: deterministic for a given thread count)
-            for c in prange(nt, num_threads=nt, schedule='static'):
-                lo = _cb(c, n, nt)
-                hi = _cb(c + 1, n, nt)
-                for k in range(1, nt):
-                    for i in range(3 * lo, 3 * hi):
-                        fb[i] = fb[i] + fb[k * stride + i]
             for k in range(1, nt):
                 for r in range(5):
                     S.sb[r] += S.sb[8 * k + r]
@@ -980,35 +991,64 @@ cdef class Engine:
         self._g(self.t, g)
         sllod_acc = self.sllod and self.gkind == G_SIN
         self.have_onebody = drag or sllod_acc or rdrag or use_ext
-        if self.have_onebody:
-            if drag or sllod_acc:
-                self._rates(self.t, (2 if predicted else 1) if stepping else 0, Dd, L, A)
-                if not self.sllod:
-                    memset(L, 0, 4 * sizeof(double))
-                    memset(A, 0, 4 * sizeof(double))
+        onebody = self.have_onebody
+        if onebody and (drag or sllod_acc):
+            self._rates(self.t, (2 if predicted else 1) if stepping else 0, Dd, L, A)
+            if not self.sllod:
+                memset(L, 0, 4 * sizeof(double))
+                memset(A, 0, 4 * sizeof(double))
+        if nt > 1 or onebody or K != NULL:
             for c in prange(nt, num_threads=nt, schedule='static'):
                 lo = _cb(c, n, nt)
                 hi = _cb(c + 1, n, nt)
+                bsum = 0.0
                 for i in range(lo, hi):
-                    fxo = 0.0
-                    fyo = 0.0
-                    if drag or sllod_acc:
-                        rx = p[2 * i] - rrx
-                        ry = p[2 * i + 1] - rry
-                        if drag:
-                            ux = L[0] * rx + L[1] * ry
-                            uy = L[2] * rx + L[3] * ry
-                            fxo = fxo - zeta * (vs[2 * i] - ux)
-                            fyo = fyo - zeta * (vs[2 * i + 1] - uy)
-                        if sllod_acc:
-                            fxo = fxo + m[i] * (A[0] * rx + A[1] * ry)
-                            fyo = fyo + m[i] * (A[2] * rx + A[3] * ry)
-                    if use_ext:
-                        fxo = fxo + S.ef[2 * i]
-                        fyo = fyo + S.ef[2 * i + 1]
-                    ob[3 * i] = fxo
-                    ob[3 * i + 1] = fyo
-                    ob[3 * i + 2] = ((-zeta_r * ws[i]) if rdrag else 0.0) + (S.et[i] if use_ext else 0.0)
+                    # thread buffers, summed in a fixed order (deterministic for a given
+                    # thread count)
+                    for k in range(1, nt):
+                        fb[3 * i] = fb[3 * i] + fb[k * stride + 3 * i]
+                        fb[3 * i + 1] = fb[3 * i + 1] + fb[k * stride + 3 * i + 1]
+                        fb[3 * i + 2] = fb[3 * i + 2] + fb[k * stride + 3 * i + 2]
+                    if onebody:
+                        fxo = 0.0
+                        fyo = 0.0
+                        if drag or sllod_acc:
+                            rx = p[2 * i] - rrx
+                            ry = p[2 * i + 1] - rry
+                            if drag:
+                                ux = L[0] * rx + L[1] * ry
+                                uy = L[2] * rx + L[3] * ry
+                                fxo = fxo - zeta * (vs[2 * i] - ux)
+                                fyo = fyo - zeta * (vs[2 * i + 1] - uy)
+                            if sllod_acc:
+                                fxo = fxo + m[i] * (A[0] * rx + A[1] * ry)
+                                fyo = fyo + m[i] * (A[2] * rx + A[3] * ry)
+                        if use_ext:
+                            fxo = fxo + S.ef[2 * i]
+                            fyo = fyo + S.ef[2 * i + 1]
+                        ob[3 * i] = fxo
+                        ob[3 * i + 1] = fyo
+                        ob[3 * i + 2] = ((-zeta_r * ws[i]) if rdrag else 0.0) + (S.et[i] if use_ext else 0.0)
+                    if K != NULL:
+                        # second half kick, with a NaN/inf probe on the new velocities
+                        if K.mob[i]:
+                            fx = fb[3 * i]
+                            fy = fb[3 * i + 1]
+                            tz = fb[3 * i + 2]
+                            if onebody:
+                                fx = fx + ob[3 * i]
+                                fy = fy + ob[3 * i + 1]
+                                tz = tz + ob[3 * i + 2]
+                            K.v[2 * i] = K.v[2 * i] + K.hdt * fx * K.im[i]
+                            K.v[2 * i + 1] = K.v[2 * i + 1] + K.hdt * fy * K.im[i]
+                            if K.rot:
+                                K.w[i] = K.w[i] + K.hdt * tz * K.iI[i]
+                            bsum = bsum + (K.v[2 * i] * 0.0 + K.v[2 * i + 1] * 0.0)
+                        elif K.walls:
+                            K.v[2 * i] = K.vp[2 * i]
+                            K.v[2 * i + 1] = K.vp[2 * i + 1]
+                if K != NULL:
+                    K.cbuf[c] = bsum
         if errbuf[0] != 0.0:
             return E_OVERLAP
         return 0
@@ -1036,6 +1076,7 @@ cdef class Engine:
         predictor) are split over ``nthreads`` OpenMP threads like the pair loop.  The
         GIL is taken back only to rebuild the neighbour list."""
         cdef Sys S
+        cdef Kick K
         cdef int n = self.n
         cdef int nt = self.nthreads
         cdef long long st, done = 0
@@ -1104,6 +1145,16 @@ cdef class Engine:
         rrx = self.rrefx
         rry = self.rrefy
         fuse = not walls
+        K.hdt = hdt
+        K.im = im
+        K.iI = iI
+        K.rot = 1 if rot else 0
+        K.walls = 1 if walls else 0
+        K.v = v
+        K.w = w
+        K.vp = vp
+        K.mob = mob
+        K.cbuf = cbuf + nt
         try:
             with nogil:
                 for st in range(nsteps):
@@ -1190,34 +1241,10 @@ cdef class Engine:
                                     vp[2 * i + 1] = v[2 * i + 1] + hdt * fy * im[i]
                                     if rot:
                                         wp[i] = w[i] + hdt * tz * iI[i]
-                    code = self._forces_c(&S, True, pred, errbuf)
+                    code = self._forces_c(&S, True, pred, errbuf, &K)
                     if code != 0:
                         done = st + 1
                         break
-                    onebody = self.have_onebody
-                    # second half kick, with a NaN/inf probe on the new velocities
-                    for c in prange(nt, num_threads=nt, schedule='static'):
-                        lo = _cb(c, n, nt)
-                        hi = _cb(c + 1, n, nt)
-                        bsum = 0.0
-                        for i in range(lo, hi):
-                            if mob[i]:
-                                fx = fb[3 * i]
-                                fy = fb[3 * i + 1]
-                                tz = fb[3 * i + 2]
-                                if onebody:
-                                    fx = fx + ob[3 * i]
-                                    fy = fy + ob[3 * i + 1]
-                                    tz = tz + ob[3 * i + 2]
-                                v[2 * i] = v[2 * i] + hdt * fx * im[i]
-                                v[2 * i + 1] = v[2 * i + 1] + hdt * fy * im[i]
-                                if rot:
-                                    w[i] = w[i] + hdt * tz * iI[i]
-                                bsum = bsum + (v[2 * i] * 0.0 + v[2 * i + 1] * 0.0)
-                            elif walls:
-                                v[2 * i] = vp[2 * i]
-                                v[2 * i + 1] = vp[2 * i + 1]
-                        cbuf[nt + c] = bsum
                     bsum = 0.0
                     for c in range(nt):
                         bsum = bsum + cbuf[nt + c]
