@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """Cost of each optional feature, as callgrind instruction counts (noise-free).
 
-The throughput scene (benchmarks/throughput.py) at N ~ 1000, 100 steps after a warm-up,
+The throughput scene (benchmarks/throughput.py) at N ~ 1000, 100 steps (the list is
+built when the dynamics is created, before collection starts),
 each variant in its own `valgrind --tool=callgrind` process with collection switched on
 only inside Engine.run.  Instructions per particle-step are independent of the machine
 load (wall times on this shared 2-core machine are not); they are a proxy for time
@@ -43,7 +44,6 @@ if spec.get("stress"):
     eng.want_stress = True
     eng.accumulate = True
 eng.rebuild_every = spec.get("rebuild_every", 0)
-eng.run(50)
 eng.run({steps})
 print("N", len(atoms))
 '''
@@ -57,17 +57,12 @@ def count(variant, n=1000, steps=100):
         out = Path(d) / "cg.out"
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(HERE)]),
                    OMP_NUM_THREADS="1")
-        # the warm-up run(50) is collected too: subtract it with a second, shorter run
-        res = []
-        for st in (steps, 0):
-            script.write_text(CHILD.format(here=str(HERE), variant=variant, n=n, steps=st))
-            p = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
-                                f"--toggle-collect={RUN_SYMBOL}", sys.executable, str(script)],
-                               env=env, capture_output=True, text=True)
-            m = re.search(r"Collected : (\d+)", p.stderr)
-            natoms = int(re.search(r"N (\d+)", p.stdout).group(1))
-            res.append(int(m.group(1)))
-        return (res[0] - res[1]) / (natoms * steps), natoms
+        p = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+                            f"--toggle-collect={RUN_SYMBOL}", sys.executable, str(script)],
+                           env=env, capture_output=True, text=True)
+        m = re.search(r"Collected : (\d+)", p.stderr)
+        natoms = int(re.search(r"N (\d+)", p.stdout).group(1))
+        return int(m.group(1)) / (natoms * steps), natoms
 
 
 def main():

@@ -1,6 +1,10 @@
 #!/usr/bin/env python
 """Measured stability limit of the time step vs theory.critical_timestep (bisection).
 
+Compares the measured limit with the undamped Gershgorin bound (the estimate before
+this study) and the damped one (theory.critical_timestep with zeta_n, zeta_t), both for
+the coordination of the problem (6 for the lattice, 1 for the binary collision).
+
 Contact law kn = 1, zeta_n = 1, zeta_t = 0.5, mu = 1, eps = 0.6, kt/kn = 10, 30, 100;
 both schemes.
 
@@ -100,19 +104,20 @@ def main(argv=None):
     warnings.simplefilter("ignore")
     m = np.pi
     rows = []
-    print(f"{'problem':>9} {'scheme':>16} {'kt/kn':>6} {'estimate':>9} {'measured':>9} "
-          f"{'ratio':>6} {'2/sqrt((9kn+24kt)/m)':>21}")
+    print(f"{'problem':>9} {'scheme':>16} {'kt/kn':>6} {'undamped':>9} {'damped':>8} "
+          f"{'measured':>9} {'meas/undamped':>13} {'meas/damped':>11}")
     for problem, fn, z in (("lattice", lattice_stable, 6), ("collision", collision_stable, 1)):
         for scheme in ("verlet", "verlet-predicted"):
             for kt in KTS:
                 est = theory.critical_timestep(1.0, kt, m, 1.0, coordination=z)
+                damped = theory.critical_timestep(1.0, kt, m, 1.0, coordination=z,
+                                                  zeta_n=LAW["zeta_n"], zeta_t=LAW["zeta_t"])
                 meas = bisect(lambda dt: fn(dt, kt, scheme), est)
-                lat = 2.0 / np.sqrt((9 * 1.0 + 24 * kt) / m)
                 rows.append(dict(problem=problem, scheme=scheme, kt=kt, coordination=z,
-                                 estimate=est, measured=meas, ratio=meas / est,
-                                 lattice_formula=lat))
-                print(f"{problem:>9} {scheme:>16} {kt:>6g} {est:>9.4f} {meas:>9.4f} "
-                      f"{meas / est:>6.2f} {lat:>21.4f}", flush=True)
+                                 undamped_estimate=est, damped_estimate=damped, measured=meas,
+                                 ratio_undamped=meas / est, ratio_damped=meas / damped))
+                print(f"{problem:>9} {scheme:>16} {kt:>6g} {est:>9.4f} {damped:>8.4f} "
+                      f"{meas:>9.4f} {meas / est:>13.2f} {meas / damped:>11.2f}", flush=True)
     Path(a.json).parent.mkdir(parents=True, exist_ok=True)
     Path(a.json).write_text(json.dumps(rows, indent=1))
 

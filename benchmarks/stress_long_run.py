@@ -2,7 +2,7 @@
 """10^6 steps of a driven chiral lattice: total (peculiar) momentum does not drift,
 energy bounded.
 
-8 x 8 triangular lattice, phi = 0.92, paper contact law (kt = 100, eps = 0.6), dt = 0.01,
+8 x 8 triangular lattice, phi = 0.92, positions perturbed by 0.02, paper contact law (kt = 100, eps = 0.6), dt = 0.01,
 oscillatory shear amplitude 0.01, period 1 (10^4 periods).  Sampled every 10^4 steps.
     python benchmarks/stress_long_run.py          # ~30 s
 """
@@ -10,6 +10,8 @@ from _stress import PAPER, cg, energies, finish, max_overlap, np, peculiar, sys
 
 STEPS, EVERY = 10 ** 6, 10 ** 4
 atoms = cg.build.triangular_lattice(8, 8, 0.92)
+# break the lattice symmetry (a perfect lattice moves affinely and nothing happens)
+atoms.positions[:, :2] += np.random.default_rng(6).normal(0, 0.02, (len(atoms), 2))
 atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
 dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(0.01, 1.0))
 eng = dyn.engine

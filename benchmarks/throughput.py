@@ -241,16 +241,17 @@ def plot(data, path):
     rows = data["runs"]
     best = _min_by(rows, lambda r: (r["engine"], r["n"], r["nthreads"], r["variant"]))
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    for (eng, nt, lab, m) in (("chiralgran", 1, "chiralgran, 1 thread", "o-"),
-                              ("chiralgran", 2, "chiralgran, 2 threads (wall)", "s--"),
-                              ("lammps", 1, "LAMMPS, 1 rank", "^-")):
+    for (eng, nt, lab, m, col) in (("chiralgran", 1, "chiralgran, 1 thread", "o-", "C0"),
+                                   ("chiralgran", 2, "chiralgran, 2 threads (loaded machine)",
+                                    "s--", "C1"),
+                                   ("lammps", 1, "LAMMPS, 1 rank", "^-", "C2")):
         ks = sorted(k for k in best if k[0] == eng and k[2] == nt and k[3] == "default")
         if not ks:
             continue
         n = [k[1] for k in ks]
-        ax[0].loglog(n, [best[k]["us"] for k in ks], m, label=lab)
+        ax[0].loglog(n, [best[k]["us"] for k in ks], m, color=col, label=lab)
         if nt == 1:
-            ax[1].loglog(n, [best[k]["us_cpu"] for k in ks], m, label=lab)
+            ax[1].loglog(n, [best[k]["us_cpu"] for k in ks], m, color=col, label=lab)
     ax[0].set(xlabel="N", ylabel="wall us / (particle step)", title="wall time (min of repeats)")
     ax[1].set(xlabel="N", ylabel="CPU us / (particle step)", title="process CPU time")
     for a in ax:

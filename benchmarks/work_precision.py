@@ -95,7 +95,17 @@ def main(argv=None):
     ap.add_argument("--json", default=str(HERE / "results" / "work_precision.json"))
     ap.add_argument("--fig", default=str(REPO / "docs" / "figures" / "work_precision.png"))
     ap.add_argument("--plot-only", action="store_true")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="override the contact law, e.g. --set mu=1000")
+    ap.add_argument("--only", choices=list(PROBLEMS), default=None)
     a = ap.parse_args(argv)
+    for kv in a.set:
+        k, v = kv.split("=")
+        LAW[k] = float(v)
+    if a.only:
+        for k in list(PROBLEMS):
+            if k != a.only:
+                del PROBLEMS[k]
     if a.plot_only:
         res = json.loads(Path(a.json).read_text())
     else:
