@@ -523,17 +523,34 @@ cdef class Engine:
             lo = sqrt(self.H[0] * self.H[0] + self.H[2] * self.H[2])
         return area / lo
 
-    def _reduce_and_wrap(self):
-        """Box flip (Lagrange reduction of a2 against a1) and wrapping, list-build time only."""
+    def _reduce_and_wrap(self, bint stepping=False):
+        """Box flip (Lagrange reduction of a2 against a1) and wrapping, list-build time only.
+
+        A particle moved by a lattice vector H k becomes its own image, so its velocity
+        gets the image velocity of the integrator (docs/model.md): V_h Href k for the
+        half-step velocities inside a step, V_c Href k for full-step velocities; inside a
+        step the stored SLLOD force of the previous step is shifted by -m A_n H_n k too,
+        so that the velocity predictor sees the image's force."""
         cdef double a1x, a1y, a2x, a2y, tau, m
-        cdef int i
+        cdef int i, k
         cdef double fx, fy, kx, ky
         cdef double[:, ::1] p = self.pos
         cdef double[:, ::1] v = self.vel
         cdef double[:, ::1] x0 = self.x0
+        cdef double[:, ::1] ob = self.obuf
+        cdef double[::1] mass = self.mass
         cdef double D[4]
         cdef double Dinv[4]
+        cdef double V[4]
+        cdef double L[4]
+        cdef double A[4]
+        cdef double HV[4]
+        cdef double HA[4]
+        cdef double D0[4]
+        cdef double Dm[4]
+        cdef double Dmm[4]
         cdef double sx, sy
+        cdef bint shift_force = False
         if self.pbcx and self.pbcy:
             a1x = self.H[0]
             a1y = self.H[2]
@@ -545,11 +562,24 @@ cdef class Engine:
                 self.Href[1] -= m * self.Href[0]
                 self.Href[3] -= m * self.Href[2]
                 self._update_cell(self.t, 0)
-                # Hprev must describe the same lattice for the image velocity (H_{n+1}-H_n)/dt
                 self.Hprev[1] -= m * self.Hprev[0]
                 self.Hprev[3] -= m * self.Hprev[2]
         self._D(self.t, D)
         _mat_inv(D, Dinv)
+        if self.cell_follows_drive:
+            self._rates(self.t, 1 if stepping else 0, V, L, A)
+            _mat_mul(V, self.Href, HV)
+            if stepping and self.sllod and self.gkind == G_SIN and self.have_onebody:
+                # A_n H_n = (D_{n+1} - 2 D_n + D_{n-1}) / dt^2 Href, with t_{n+1} = self.t
+                self._D(self.t, D0)
+                self._D(self.t - self.dt, Dm)
+                self._D(self.t - 2 * self.dt, Dmm)
+                for k in range(4):
+                    A[k] = (D0[k] - 2 * Dm[k] + Dmm[k]) / (self.dt * self.dt)
+                _mat_mul(A, self.Href, HA)
+                shift_force = True
+        else:
+            memset(HV, 0, 4 * sizeof(double))
         for i in range(self.n):
             fx = self.Hinv[0] * p[i, 0] + self.Hinv[1] * p[i, 1]
             fy = self.Hinv[2] * p[i, 0] + self.Hinv[3] * p[i, 1]
@@ -560,15 +590,18 @@ cdef class Engine:
                 sy = self.H[2] * kx + self.H[3] * ky
                 p[i, 0] -= sx
                 p[i, 1] -= sy
-                v[i, 0] -= self.Hdot[0] * kx + self.Hdot[1] * ky
-                v[i, 1] -= self.Hdot[2] * kx + self.Hdot[3] * ky
+                v[i, 0] -= HV[0] * kx + HV[1] * ky
+                v[i, 1] -= HV[2] * kx + HV[3] * ky
+                if shift_force:
+                    ob[i, 0] -= mass[i] * (HA[0] * kx + HA[1] * ky)
+                    ob[i, 1] -= mass[i] * (HA[2] * kx + HA[3] * ky)
                 if self.use_walls and not self.cell_follows_drive:
                     x0[i, 0] -= Dinv[0] * sx + Dinv[1] * sy
                     x0[i, 1] -= Dinv[2] * sx + Dinv[3] * sy
 
-    def build(self):
+    def build(self, bint stepping=False):
         """Wrap, reduce the cell, and rebuild the Verlet list keeping contact history."""
-        self._reduce_and_wrap()
+        self._reduce_and_wrap(stepping)
         self._build()
 
     cdef void _build(self) except *:
@@ -1009,7 +1042,7 @@ cdef class Engine:
                         wp[i] = 0.0
             if (self.rebuild_every > 0 and self.step_count % self.rebuild_every == 0) \
                     or self._needs_rebuild():
-                self.build()
+                self.build(True)
             if pred:
                 # predicted full-step velocity v_{n+1} ~ v_{n+1/2} + dt/2 a_n for dashpots
                 for i in range(n):

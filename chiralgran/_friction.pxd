@@ -14,9 +14,9 @@ Conventions (2D, z out of the plane, counterclockwise positive):
   fn  = kn delta - zeta_n vn
   ft  = -kt s - zeta_t vt, truncated to |ft| <= mu_eff |fn|
   tau_i = -a_i ft,  tau_j = -a_j ft
-  mu_eff = mu (1 + eps * sense),  sense = +1 when the contact point of i slides
-           clockwise relative to j ((v_c x r_ij).z > 0, i.e. vt < 0), -1 otherwise;
-           ties (vt == 0) take the sense the trial force would slide (sign of ft_trial).
+  mu_eff = mu (1 + eps * sense),  sense = sign(ft_trial): +1 when the trial force on i
+           points along +t, i.e. resists i's contact point sliding clockwise around j
+           (vt < 0, (v_c x r_ij).z > 0 when it slides), -1 for the other sense.
 The scalar s is the tangential spring in the co-rotating contact frame (s_vec = s t), so it
 stays in the tangent line as the contact rotates, exactly as the SM's projected update.
 """
@@ -58,13 +58,11 @@ cdef inline void contact_law(const ContactParams* p, double delta, double vn, do
         out.sliding = 0
         return
     ft = -p.kt * s_trial - p.zeta_t * vt
-    # sliding sense from the contact-point velocity, tie broken by the trial force
-    if vt < 0.0:
-        sense = 1.0
-    elif vt > 0.0:
-        sense = -1.0
-    else:
-        sense = _sign(ft)
+    # sliding sense = the direction the contact would slide, i.e. against the trial force
+    # ("the sliding threshold depends on the direction of the force", main text).  For a
+    # contact that slides this is sign((v_c x r_ij).z) of the SM; unlike the velocity it
+    # never caps a force that points along the slip velocity (docs/validation.md).
+    sense = _sign(ft)
     afn = fn if fn >= 0.0 else -fn
     fcrit = p.mu * (1.0 + p.eps * sense) * afn
     if ft > fcrit or ft < -fcrit:

@@ -186,6 +186,7 @@ class ChiralGranular(Calculator):
             # results come from the dynamics: add what is asked without touching the
             # forces (and the force buffer the integrator needs for its next kick)
             f, tau = eng.forces.copy(), eng.torques.copy()
+            onebody, have_onebody = eng.onebody.copy(), eng.have_onebody
             saved = dict(self.results)
         else:
             self.push_state(self.atoms)
@@ -193,6 +194,8 @@ class ChiralGranular(Calculator):
         self._store_results(eng)
         if keep:
             eng.set_forces(f, tau)
+            eng.onebody[...] = onebody
+            eng.have_onebody = have_onebody
             self.results["forces"] = saved["forces"]
             self.results["torques"] = saved["torques"]
         else:

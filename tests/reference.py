@@ -55,7 +55,7 @@ def drive_rates(drive, t, dt, velocity, rates):
 
     rates="analytic": docs/model.md as written: V = D'(t), A = D''(t) D^-1 for every
         velocity type.
-    rates="discrete": NOTE the engine (uncommitted change of _engine.pyx, ``_rates``)
+    rates="discrete": NOTE the engine (``_rates`` in _engine.pyx)
         replaced the analytic rates by finite differences of D that make velocity Verlet
         carry an affine state exactly with the cell; docs/model.md does not (yet) say so:
             velocity "full" (compute, v_n):          V = (D(t+dt) - D(t-dt)) / 2dt
@@ -155,11 +155,9 @@ def contact_law(p, delta, vn, vt, s_trial):
     if frictionless(p):
         return fn, 0.0, 0.0, 1
     ft = -p["kt"] * s_trial - p["zeta_t"] * vt
-    # sense = sign((v_c x r_ij).z) = sign(-vt d): +1 when i's contact point moves
-    # clockwise around j.  Tie vt == 0: "the sense of the trial force (the direction the
-    # contact would slide)": a contact slides against its friction force, so a trial force
-    # ft > 0 resists sliding with vt < 0, which is sense +1: sense = sign(ft).
-    sense = 1.0 if vt < 0 else (-1.0 if vt > 0 else float(np.sign(ft)))
+    # sense = the direction the contact would slide: a trial force ft > 0 resists sliding
+    # with vt < 0 (i's contact point clockwise around j, (v_c x r_ij).z > 0), sense +1.
+    sense = float(np.sign(ft))
     limit = p["mu"] * (1.0 + p["eps"] * sense) * abs(fn)
     if abs(ft) > limit:
         ft = np.copysign(limit, ft)
