@@ -1,0 +1,192 @@
+"""Paper Fig. 3(a)-(b): emergent spin Omega against chirality eps and packing fraction phi.
+
+Triangular lattice (bonds along x) under SLLOD oscillatory shear (gamma_d = 1e-3, T_d = 1),
+the paper's contact law, mu = 1.  (a) Omega(eps), eps = 0 ... 0.9 at phi = 0.92, for
+kt = 10 (the default scene) and kt = 100; (b) Omega(phi), phi = 0.88 ... 0.97 at eps = 0.6
+(below pi/(2 sqrt 3) = 0.9069 the discs do not touch).  For every point the fraction of
+contact-steps that slide over one period (smooth sense mu(1-eps), rough sense mu(1+eps)) is
+recorded too: the paper's explanation of the eps threshold is that below it the slip force
+is never reached.
+
+A perfect lattice under the drive stays a Bravais lattice (all discs equivalent), so the
+8x8 default gives the same Omega as any N (checked against 16x16 at one point).  Prints
+the numbers, writes docs/figures/fig3ab_spin.png and .json.  ~1-2 min on one core:
+
+    python examples/fig3ab_spin.py [--n 8] [--equilibrate 200]
+"""
+import argparse
+import os
+import time
+
+import numpy as np
+
+from chiralgran.measure import EmergentSpin, lattice_scene
+from chiralgran.results import write_json
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.join(HERE, "..", "docs", "figures", "fig3ab_spin.png")
+PHI_CONTACT = np.pi / (2 * np.sqrt(3))           # 0.9069: neighbours touch
+EPS = sorted(set(np.round(np.arange(0.0, 0.901, 0.05), 3).tolist()
+                 + [0.01, 0.02, 0.03, 0.12, 0.14, 0.16, 0.18]))
+PHI = sorted(set(np.round(np.arange(0.88, 0.9701, 0.005), 4).tolist()
+                 + [0.907, 0.908, 0.9325, 0.9375]))
+ZERO = 1e-6          # |Omega| below this (1e-3 of the eps = 0.6 value) counts as no spin
+
+
+def sliding_fractions(dyn):
+    """Run one drive period recording the state of every contact at every step: fraction
+    of contact-steps sliding in the smooth (mu(1-eps)) and rough (mu(1+eps)) sense."""
+    eng = dyn.engine
+    eng.store_pair = True
+    counts = np.zeros(3)
+
+    def obs():
+        _, _, _, _, st, fn, _ = eng.pairs()
+        on = fn != 0.0
+        counts[0] += on.sum()
+        counts[1] += (st[on] == 3).sum()      # sense -1: smooth, threshold mu(1-eps)|fn|
+        counts[2] += (st[on] == 2).sum()      # sense +1: rough, threshold mu(1+eps)|fn|
+
+    dyn.attach(obs, interval=1)
+    dyn.run(int(round(1.0 / dyn.dt)))
+    dyn.observers.pop()
+    eng.store_pair = False
+    if counts[0] == 0:
+        return 0.0, 0.0, 0.0
+    return counts[1] / counts[0], counts[2] / counts[0], counts[0] / (1.0 / dyn.dt) / eng.n
+
+
+def measure(n, eps, phi, kt, equilibrate, average):
+    """Omega (mean, error, particle spread) and the sliding fractions over one period."""
+    import chiralgran as cg
+    atoms = lattice_scene(n, n, phi=phi, eps=eps, kt=kt)
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
+    sp = EmergentSpin(amplitude=1e-3, period=1.0, dt=0.01, equilibrate=equilibrate,
+                      average=average).compute(atoms, dyn=dyn)
+    smooth, rough, z = sliding_fractions(dyn)
+    return dict(eps=eps, phi=phi, kt=kt, n=n, Omega=sp.mean, Omega_err=sp.mean_err,
+                Omega_std=sp.std, slide_smooth=smooth, slide_rough=rough, contacts=z,
+                spinning=bool(abs(sp.mean) > ZERO))
+
+
+def linear_fit(rows, lo, hi):
+    pts = [(r["eps"], r["Omega"]) for r in rows if lo - 1e-9 <= r["eps"] <= hi + 1e-9]
+    x, y = np.array(pts).T
+    s, c = np.polyfit(x, y, 1)
+    res = y - (s * x + c)
+    return dict(range=[lo, hi], slope=float(s), intercept=float(c),
+                eps_c=float(-c / s), max_rel_residual=float(np.abs(res).max() / np.abs(y).max()))
+
+
+def figure(eps_rows, phi_rows, fits, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6.4), sharex="col",
+                             gridspec_kw=dict(height_ratios=(2, 1)))
+    for k, kt in enumerate(sorted({r["kt"] for r in eps_rows})):
+        mk, c = "os^"[k % 3], f"C{k}"
+        rr = [r for r in eps_rows if r["kt"] == kt]
+        e = np.array([r["eps"] for r in rr])
+        axes[0, 0].plot(e, [r["Omega"] for r in rr], mk + "-", ms=4, color=c,
+                        label=f"kt={kt:g}")
+        f = fits[str(kt)]
+        xx = np.linspace(max(f["eps_c"], 0), 0.9, 2)
+        axes[0, 0].plot(xx, f["slope"] * xx + f["intercept"], "k:", lw=0.8)
+        axes[1, 0].plot(e, [r["slide_smooth"] for r in rr], mk + "-", ms=3, color=c,
+                        label=f"smooth, kt={kt:g}")
+        axes[1, 0].plot(e, [r["slide_rough"] for r in rr], mk + "--", ms=3, mfc="none",
+                        color=c, label=f"rough, kt={kt:g}")
+    axes[0, 0].set_ylabel("Omega (rad / time)")
+    axes[0, 0].set_title("(a) phi = 0.92 (dotted: linear fits)", fontsize=9)
+    axes[0, 0].legend(fontsize=8)
+    axes[1, 0].set_xlabel("eps")
+    axes[1, 0].set_ylabel("sliding fraction")
+    axes[1, 0].legend(fontsize=7)
+    for k, kt in enumerate(sorted({r["kt"] for r in phi_rows})):
+        mk, c = "os^"[k % 3], f"C{k}"
+        rr = [r for r in phi_rows if r["kt"] == kt]
+        p = np.array([r["phi"] for r in rr])
+        axes[0, 1].plot(p, [r["Omega"] for r in rr], mk + "-", ms=4, color=c,
+                        label=f"kt={kt:g}")
+        axes[1, 1].plot(p, [r["slide_smooth"] for r in rr], mk + "-", ms=3, color=c,
+                        label=f"smooth, kt={kt:g}")
+        axes[1, 1].plot(p, [r["slide_rough"] for r in rr], mk + "--", ms=3, mfc="none",
+                        color=c, label=f"rough, kt={kt:g}")
+    for ax in axes[:, 1]:
+        ax.axvline(PHI_CONTACT, color="grey", ls=":", lw=0.8)
+    axes[0, 1].set_title("(b) eps = 0.6 (dotted: contact at pi/(2 sqrt 3))", fontsize=9)
+    axes[0, 1].legend(fontsize=8)
+    axes[1, 1].set_xlabel("phi")
+    axes[1, 1].legend(fontsize=7)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=OUT, help="PNG path (JSON written next to it)")
+    ap.add_argument("--n", type=int, default=8, help="lattice nx = ny")
+    ap.add_argument("--equilibrate", type=int, default=200, help="periods before measuring")
+    ap.add_argument("--average", type=int, default=100, help="periods measured")
+    ap.add_argument("--kt", type=float, nargs="+", default=[10.0, 100.0],
+                    help="tangential springs of the eps scan")
+    ap.add_argument("--phi-kt", type=float, nargs="+", default=[10.0, 100.0],
+                    help="tangential springs of the phi scan")
+    args = ap.parse_args()
+    t0 = time.time()
+    kw = dict(equilibrate=args.equilibrate, average=args.average)
+    eps_rows, fits = [], {}
+    for kt in args.kt:
+        print(f"== Omega(eps), phi = 0.92, kt = {kt:g}, {args.n}x{args.n}")
+        print("| eps | Omega | err | particle std | sliding smooth | sliding rough |")
+        print("|---|---|---|---|---|---|")
+        for e in EPS:
+            r = measure(args.n, e, 0.92, kt, **kw)
+            eps_rows.append(r)
+            print(f"| {e:.2f} | {r['Omega']:+.4e} | {r['Omega_err']:.1e} | "
+                  f"{r['Omega_std']:.1e} | {r['slide_smooth']:.3f} | {r['slide_rough']:.3f} |")
+        rr = [r for r in eps_rows if r["kt"] == kt]
+        on = [r["eps"] for r in rr if r["spinning"]]
+        off = [r["eps"] for r in rr if not r["spinning"] and r["eps"] < min(on, default=1)]
+        lo = min(on) + 0.05 if on else 0.2
+        fits[str(kt)] = dict(linear_fit(rr, lo, 0.6), last_zero=max(off, default=None),
+                             first_spinning=min(on, default=None),
+                             fit_all=linear_fit(rr, lo, 0.9))
+        f = fits[str(kt)]
+        print(f"kt={kt:g}: |Omega| < {ZERO:g} for eps <= {f['last_zero']}, spinning from "
+              f"eps = {f['first_spinning']}; linear fit on [{lo:.2f}, 0.6]: slope "
+              f"{f['slope']:+.4e}, eps_c = {f['eps_c']:.3f}, max rel. residual "
+              f"{f['max_rel_residual']:.3f}; on [{lo:.2f}, 0.9]: max rel. residual "
+              f"{f['fit_all']['max_rel_residual']:.3f}")
+    phi_rows = []
+    for kt in args.phi_kt:
+        print(f"== Omega(phi), eps = 0.6, kt = {kt:g}, {args.n}x{args.n}")
+        print("| phi | Omega | err | contacts/disc | sliding smooth | sliding rough |")
+        print("|---|---|---|---|---|---|")
+        for p in PHI:
+            r = measure(args.n, 0.6, p, kt, **kw)
+            phi_rows.append(r)
+            print(f"| {p:.4f} | {r['Omega']:+.4e} | {r['Omega_err']:.1e} | "
+                  f"{2 * r['contacts']:.2f} | {r['slide_smooth']:.3f} | "
+                  f"{r['slide_rough']:.3f} |")
+        on = [r["phi"] for r in phi_rows if r["kt"] == kt and r["spinning"]]
+        print(f"kt={kt:g}: spinning (|Omega| > {ZERO:g}) for phi in "
+              f"[{min(on, default=np.nan):.4f}, {max(on, default=np.nan):.4f}]")
+        fits[f"phi_window_kt{kt:g}"] = [min(on, default=None), max(on, default=None)]
+    big = measure(2 * args.n, 0.6, 0.92, 10.0, **kw)
+    small = next(r for r in eps_rows if r["kt"] == 10.0 and r["eps"] == 0.6) \
+        if 10.0 in args.kt else measure(args.n, 0.6, 0.92, 10.0, **kw)
+    print(f"N check (eps 0.6, kt 10): Omega {small['Omega']:+.6e} ({args.n}x{args.n}) vs "
+          f"{big['Omega']:+.6e} ({2 * args.n}x{2 * args.n})")
+    figure(eps_rows, phi_rows, fits, args.out)
+    js = os.path.splitext(args.out)[0] + ".json"
+    write_json(dict(eps_scan=eps_rows, phi_scan=phi_rows, fits=fits, N_check=[small, big],
+                    zero_threshold=ZERO, phi_contact=PHI_CONTACT), js)
+    print(f"wrote {args.out} and {js} ({time.time() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
