@@ -6,7 +6,8 @@ another job holds a core, that wait is a scheduler time slice and 2 threads are 
 than 1.  This script therefore polls the 1-minute load average and measures only when it
 is below --max-load (default 0.5), for at most --wait seconds; otherwise it measures
 anyway and says so.  It also reports the CPU-time efficiency cpu(1 thread) / cpu(2
-threads), which is load-insensitive: 2 x that number bounds the speedup on an idle machine.
+threads); on a quiet machine 2 x that number bounds the speedup (under load, threads
+spinning at barriers inflate cpu(2 threads), so it means little there).
 
     python benchmarks/omp_speedup.py --n 16000 64000 --wait 1800
 
