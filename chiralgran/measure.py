@@ -580,6 +580,29 @@ class ElasticTensor:
                                              Omega=self.Omega)
 
     @property
+    def mean_fn(self):
+        """Mean normal force per contact of the undeformed driven state.
+
+        Read-only.  The mean of |f_n| over the closed contacts of the steady state reached
+        after ``equilibrate`` drive periods (state S0 of the protocol, drive phase 0,
+        before any strain step): one snapshot, not a cycle average.  Compare with the
+        paper's typical normal force (~1.4e-2 for the default scene) and with
+        ``kn (2R - a)`` for a lattice of spacing a.
+
+        Returns
+        -------
+        float
+            Mean |f_n| in reduced units (kn R); 0.0 if no contact is closed.
+
+        Raises
+        ------
+        RuntimeError
+            If :meth:`compute` has not been called.
+        """
+        self._need()
+        return float(self._fn_mean)
+
+    @property
     def sliding_displacement(self):
         """mu (1 - eps) <|f_n|> / kt: tangential spring stretch at which a contact slides
         in the smooth direction."""
@@ -641,7 +664,7 @@ class ElasticTensor:
                    linear=bool(self.linear),
                    linearity_spread={str(b): f(v["spread"]) for b, v in self._linearity.items()},
                    sliding_displacement=float(self.sliding_displacement),
-                   bond_step=float(self.bond_step), mean_fn=float(self._fn_mean),
+                   bond_step=float(self.bond_step), mean_fn=self.mean_fn,
                    n_particles=int(self.n_particles), wall_time=float(self.wall_time),
                    parameters=dict(self.parameters), protocol=self.protocol(),
                    strain=self.strains.tolist(),

@@ -48,7 +48,7 @@ def measure(n, eps, phi, kt, **proto):
                 Ko_over_G=m["Ko"] / G if G > 0 else float("nan"), Ko_pred=pred,
                 mu_1_minus_eps=1.0 * (1 - eps), Omega=et.Omega, spinning=et.spinning,
                 linear=et.linear and not nonlin, spread=spread, C23=et.C[2, 3],
-                C32=et.C[3, 2], mean_fn=et._fn_mean)
+                C32=et.C[3, 2], mean_fn=et.mean_fn)
 
 
 def print_rows(rows, key):

@@ -1,4 +1,8 @@
-"""Why is Ko/G below the paper's 0.4?  Controlled experiments on the driven lattice.
+"""Why did Ko/G fall below the paper's 0.4?  Controlled experiments on the driven lattice.
+
+Since 693b4a4 the main engine takes the chiral sense from the trial force, so the "base"
+rows on main are the "(b) trial-force" rows of docs/validation.md ("Why Ko/G differs from
+0.4"); the old velocity rule is CHIRALGRAN_SENSE=0 (the default) in the `physics` worktree.
 
 Scene (paper, Fig. 2b): triangular lattice, phi = 0.92, kn = 1, zeta_n = 1, zeta_t = 0.5,
 mu = 1, eps = 0.6, SLLOD oscillatory shear gamma_d = 1e-3, T_d = 1, dt = 0.01.
@@ -30,7 +34,7 @@ and after an e3 / e2 step, and gives
   IK stress.  Ko comes only from the tangential forces; the heuristic Ko = mu(1-eps) G
   holds iff d<f_t> = mu(1-eps) d<|f_n|> on every bond AND G is all normal-force.
 
-Usage (main-branch rows; ~2 min):
+Usage (main-branch rows; ~30 s):
     python examples/ko_investigation.py [--kt 10 100] [--rows base affine-history ...]
 Engine rows (from the `physics` worktree):
     CHIRALGRAN_SENSE=1 PYTHONPATH=/work/physics python examples/ko_investigation.py \

@@ -3,7 +3,8 @@
 Each row changes one thing relative to the base (8x8 lattice, eps = 0.6, kt = 10,
 phi = 0.92, gamma_d = 1e-3, step 1e-5, 4 monotonic steps, relax 50 T, average 50 T,
 equilibrate 200 T).  Prints the markdown table used in docs/validation.md, writes
-docs/figures/sensitivity.json and docs/figures/ko_over_g_vs_kt.png.  ~5 min on 2 cores:
+docs/figures/sensitivity.json and docs/figures/ko_over_g_vs_kt.png.  ~2 min on 2 cores
+(engine 693b4a4; chiral sense = sign of the trial force):
 
     python examples/sensitivity_table.py [--workers 2]
 """
@@ -65,21 +66,28 @@ def figure(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    ymax = 0.6
     for phi, mk in ((0.91, "s"), (0.92, "o"), (0.93, "^")):
-        pts = sorted((r["params"]["kt"], r["KoG"]) for r in rows
-                     if r["params"]["phi"] == phi and r["params"]["eps"] == 0.6
-                     and r["linear"] and r["params"]["n"] == 8
-                     and set(r["change"]) <= {"kt", "step", "phi"}
-                     and r["params"]["step"] <= 1e-4)
+        best = {}                  # one point per kt: the linear run with the smallest step
+        for r in rows:
+            q = r["params"]
+            if (q["phi"] == phi and q["eps"] == 0.6 and r["linear"] and q["n"] == 8
+                    and set(r["change"]) <= {"kt", "step", "phi"} and q["step"] <= 1e-4
+                    and (q["kt"] not in best or q["step"] < best[q["kt"]][0])):
+                best[q["kt"]] = (q["step"], r["KoG"])
+        pts = sorted((kt, v[1]) for kt, v in best.items())
         if pts:
             ax.plot(*zip(*pts), mk + "-", label=f"phi={phi}")
+            ymax = max(ymax, 1.1 * max(p[1] for p in pts))
+    ax.axhspan(0.4 * 0.85, 0.4 * 1.15, color="0.85", lw=0, label="0.4 ± 15 %")
     ax.axhline(0.4, color="k", ls="--", lw=0.8, label="paper / mu(1-eps)")
     ax.set_xscale("log")
     ax.set_xlabel("kt / kn")
     ax.set_ylabel("Ko / G")
-    ax.set_ylim(0, 0.6)
+    ax.set_ylim(min(0.0, min((r["KoG"] for r in rows if r["linear"]), default=0.0)), ymax)
     ax.legend(fontsize=8)
-    ax.set_title("eps=0.6, gamma_d=1e-3, linear runs only", fontsize=9)
+    ax.set_title("eps=0.6, gamma_d=1e-3, 8x8, linear runs, smallest step per kt",
+                 fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -147,9 +147,17 @@ def test_chiral_lattice_has_odd_modulus(chiral):
     assert chiral.Ko_predicted == pytest.approx(0.4 * chiral.G)
     d = chiral.to_dict()
     for k in ("C", "C_err", "B", "A", "G1", "G2", "Ke", "Ko", "Omega", "Ko_predicted",
-              "parameters", "protocol"):
+              "mean_fn", "parameters", "protocol"):
         assert k in d
     json.dumps(d)
+    # mean |f_n| of the undeformed driven state ~ kn (2R - a) = 0.01429 (paper ~1.4e-2)
+    assert chiral.mean_fn == pytest.approx(1.0 * (2.0 - cg.build.lattice_spacing(0.92)),
+                                           rel=0.05)
+    assert d["mean_fn"] == chiral.mean_fn
+    with pytest.raises(AttributeError):
+        chiral.mean_fn = 0.0
+    with pytest.raises(RuntimeError):
+        ElasticTensor().mean_fn
 
 
 def test_passive_lattice_has_no_odd_modulus():
@@ -204,26 +212,67 @@ def test_cli_demo(capsys):
 
 
 # ---------------------------------------------------------------------- validations
-@pytest.mark.validate
-def test_default_scene_targets():
-    """16x16 lattice, eps = 0.6, kt = 10 (docs/validation.md): what the paper claims that
-    this model reproduces."""
+@pytest.fixture(scope="module")
+def default_scene():
+    """The default scene of docs/validation.md ("Default scene"): 16x16 lattice, eps = 0.6,
+    kt = 10, phi = 0.92, steps of 1e-6 x 4, relax 100 T, average 50 T (~15 s)."""
     with warnings.catch_warnings():
         warnings.simplefilter("error", measure.LinearityWarning)
-        et = ElasticTensor(step=1e-6, nsteps=4, relax=100, average=50,
-                           equilibrate=100).compute(lattice_scene(16, 16, eps=0.6, kt=10))
+        return ElasticTensor(step=1e-6, nsteps=4, relax=100, average=50,
+                             equilibrate=100).compute(lattice_scene(16, 16, eps=0.6, kt=10))
+
+
+@pytest.mark.validate
+def test_default_scene_targets(default_scene):
+    """Paper Fig. 2b and SM: G1 = G2 and Ke = 0 "within measurement error" (measured: 0.15 %
+    and 0.005 G), Ko/G ~ 0.4 (measured 0.4145), A = 0 and tau0 = 0 without drag, mean
+    |f_n| ~ 1.4e-2 (measured 0.01429); docs/validation.md, "Paper vs measured"."""
+    et = default_scene
     m = et.moduli
-    assert m["G1"] == pytest.approx(m["G2"], rel=0.1)
-    assert abs(m["Ke"]) < 0.05 * et.G
-    assert abs(m["A"]) < 1e-3 * m["Ko"] and m["Ko"] > 0
+    assert et.linear and et.spinning and et.Omega < 0
+    assert m["G1"] == pytest.approx(m["G2"], rel=0.02)
+    assert abs(m["Ke"]) < 0.02 * et.G
+    assert abs(m["A"]) < 1e-6 * m["Ko"] and abs(et.prestress[1]) < 1e-12
     assert et.Ko_over_G == pytest.approx(0.4, rel=0.15)
+    assert m["Ko"] == pytest.approx(et.Ko_predicted, rel=0.1)   # Eq. 4, mu (1 - eps) G
+    assert et.mean_fn == pytest.approx(1.4e-2, rel=0.05)
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="C30 = +0.378 = 0.89 G, larger than Ko and second "
+                   "only to B, G1, G2; the SM calls it small (docs/validation.md, 'Open "
+                   "discrepancies')")
+def test_default_scene_C30_small(default_scene):
+    """SM: the only anisotropy of the gamma_d = 1e-3 tensor is a "small but non-vanishing"
+    C30.  Non-zero holds; "small" is read here as |C30| < 0.2 G (our reading)."""
+    et = default_scene
+    assert et.C[3, 0] != 0.0
+    assert abs(et.C[3, 0]) < 0.2 * et.G
 
 
 @pytest.mark.validate
 @pytest.mark.parametrize("kt", [10, pytest.param(100, marks=pytest.mark.xfail(
-    strict=True, reason="at kt = 100 some contacts slide in the rough direction and Ko/G "
-    "drops to ~0.3 (docs/validation.md, 'Why Ko/G differs from 0.4')"))])
+    strict=True, reason="at kt = 100 some contacts slide in the rough direction during the "
+    "cycle and Ko/G = 0.314 (docs/validation.md, 'Why Ko/G differs from 0.4' and "
+    "'Open discrepancies')"))])
 def test_paper_Ko_over_G(kt):
     et = ElasticTensor(step=1e-7 if kt > 30 else 1e-6, nsteps=4, relax=50, average=50,
                        equilibrate=200).compute(lattice_scene(8, 8, eps=0.6, kt=kt))
+    assert et.linear
     assert et.Ko_over_G == pytest.approx(0.4, rel=0.15)
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="with zeta = zeta_r = 100 the drag-slowed lattice is "
+                   "in another periodic state and Ko/G = 0.06; the paper's behaviour "
+                   "appears at zeta_r ~ 3-10 (docs/validation.md, 'Open discrepancies')")
+def test_drag_leaves_Ko_unchanged():
+    """SM "Torque density": with substrate drag zeta = zeta_r = 100, Ko is unaffected
+    while A < 0 and tau0 < 0.  Ko/G is compared with the drag-free 0.414 (15 %)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", measure.LinearityWarning)
+        et = ElasticTensor(step=1e-6, nsteps=4, relax=50, average=50, equilibrate=100,
+                           modes=(2, 3)).compute(lattice_scene(8, 8, eps=0.6, kt=10,
+                                                               zeta=100.0, zeta_r=100.0))
+    assert et.prestress[1] < 0
+    assert et.Ko_over_G == pytest.approx(0.414, rel=0.15)
