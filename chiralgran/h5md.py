@@ -50,12 +50,35 @@ _CONTACT_FIELDS = {"i": np.int32, "j": np.int32, "s": np.float64, "state": np.ui
                    "fn": np.float64, "ft": np.float64}
 
 
+def _open_read(path):
+    """Open for reading; a file whose writer was killed (SWMR consistency flags still
+    set) is opened in SWMR-read mode, which HDF5 guarantees to be consistent."""
+    try:
+        return h5py.File(path, "r")
+    except OSError:
+        return h5py.File(path, "r", libver="latest", swmr=True)
+
+
+def _recover(path):
+    """Rewrite a file left open-for-write by a killed writer into a clean copy
+    (written next to it, fsynced, renamed over it): what was written is kept."""
+    tmp = f"{path}.recover.tmp"
+    with _open_read(path) as src, h5py.File(tmp, "w", libver="latest") as dst:
+        for key, val in src.attrs.items():
+            dst.attrs[key] = val
+        for name in src:
+            src.copy(src[name], dst, name=name)
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
 def is_h5md(path):
     """True if ``path`` is an HDF5 file with an ``h5md`` group."""
     try:
         if not h5py.is_hdf5(path):
             return False
-        with h5py.File(path, "r") as f:
+        with _open_read(path) as f:
             return "h5md" in f
     except OSError:
         return False
@@ -142,13 +165,27 @@ class H5MDWriter:
             self._pair_forces = bool(eng.store_pair)
             eng.store_pair = True
         exists = os.path.exists(self.path) and mode == "a"
-        self.file = h5py.File(self.path, "a" if exists else "w")
+        # libver="latest" + SWMR: the file on disk stays valid if the run is killed
+        # mid-write (HDF5 orders its metadata flushes); all datasets exist before SWMR
+        # starts, as it requires
+        if exists:
+            try:
+                self.file = h5py.File(self.path, "a", libver="latest")
+            except OSError:          # killed writer: consistency flags set, recover a copy
+                _recover(self.path)
+                self.file = h5py.File(self.path, "a", libver="latest")
+        else:
+            self.file = h5py.File(self.path, "w", libver="latest")
         if exists and "h5md" in self.file:
             self._open_existing()
         else:
             self._create(author)
         self._cache()
         self.file.flush()
+        try:
+            self.file.swmr_mode = True
+        except (ValueError, RuntimeError, OSError):   # e.g. an old-format file appended to
+            pass
 
     def _cache(self):
         f = self.file
@@ -432,7 +469,7 @@ class H5MDReader:
         if not os.path.exists(self.path):
             raise FileNotFoundError(f"{self.path} does not exist")
         try:
-            self.file = h5py.File(self.path, "r")
+            self.file = _open_read(self.path)
         except OSError as exc:
             raise OSError(f"cannot open {self.path} as HDF5 ({exc}); the file is damaged or "
                           "not a trajectory") from exc
