@@ -353,3 +353,20 @@ def test_point_load_accelerates_free_disc():
     m = np.pi
     np.testing.assert_allclose(atoms.get_velocities()[0, :2], np.array([0.2, -0.1]) / m, rtol=1e-12)
     np.testing.assert_allclose(atoms.arrays["angular_velocities"][0], 0.05 / (m / 2), rtol=1e-12)
+
+
+def test_region_stress_sums_to_total():
+    """Sub-region IK stress: each contact gives half to the region of each of its discs,
+    so slabs that tile the system add up to the whole-cell stress (time-accumulated too)."""
+    atoms, dyn = driven_lattice(nx=8, ny=8)
+    eng = dyn.engine
+    y = eng.pos[:, 1]
+    region = np.minimum((y / y.max() * 4).astype(int), 3)
+    eng.set_regions(region, 4)
+    eng.want_stress = True
+    eng.accumulate = True
+    eng.reset_accumulators()
+    dyn.run(150)
+    np.testing.assert_allclose(eng.acc_region.sum(0), eng.acc_stress, rtol=1e-12, atol=1e-16)
+    assert eng.acc_time == pytest.approx(1.5)
+    assert np.all(np.abs(eng.acc_region[:, 0]) > 0.1 * np.abs(eng.acc_stress[0]) / 4)
