@@ -370,3 +370,24 @@ def test_region_stress_sums_to_total():
     np.testing.assert_allclose(eng.acc_region.sum(0), eng.acc_stress, rtol=1e-12, atol=1e-16)
     assert eng.acc_time == pytest.approx(1.5)
     assert np.all(np.abs(eng.acc_region[:, 0]) > 0.1 * np.abs(eng.acc_stress[0]) / 4)
+
+
+def test_stress_average_of_slabs_equals_cell_for_uniform_drive():
+    """A perfect lattice under uniform SLLOD shear is homogeneous: every slab has the cell's
+    time-averaged stress, and the cell average equals the mean of per-step stresses."""
+    from chiralgran.observe import StressAverage, slab_regions
+    atoms, dyn = driven_lattice(nx=8, ny=8)
+    dyn.run(200)
+    avg = StressAverage(dyn, regions=slab_regions(atoms, 4)).start()
+    samples = []
+    area = atoms.get_volume()
+    dyn.attach(lambda: samples.append(-dyn.engine.stress_raw / area), interval=1)
+    dyn.run(100)
+    avg.compute()
+    np.testing.assert_allclose(avg.region_mean, np.broadcast_to(avg.mean, (4, 2, 2)),
+                               rtol=1e-9, atol=1e-13)
+    # the per-step stresses of the dynamics (one observer call per step) average to the same
+    # (the cell area is constant under simple shear)
+    assert len(samples) == 100
+    np.testing.assert_allclose(np.mean(samples, axis=0), avg.mean, rtol=1e-12)
+    assert avg.mean[0, 0] < 0 and avg.components.shape == (4,)
