@@ -21,8 +21,9 @@ OUT = os.path.join(HERE, "..", "docs", "figures")
 BASE = dict(eps=0.6, kt=10.0, phi=0.92, n=8, step=1e-5, nsteps=4, alternate=False,
             relax=50, average=50, equilibrate=200)
 ROWS = [
-    {}, {"relax": 10}, {"relax": 200}, {"average": 10}, {"step": 1e-6}, {"step": 1e-4},
+    {}, {"relax": 10}, {"relax": 200}, {"relax": 1000}, {"average": 10}, {"step": 1e-6}, {"step": 1e-4},
     {"step": 1e-3}, {"alternate": True}, {"nsteps": 8}, {"n": 4}, {"n": 16},
+    {"n": 32}, {"n": 64},
     {"kt": 20}, {"kt": 30, "step": 1e-6}, {"kt": 50, "step": 1e-6}, {"kt": 100},
     {"kt": 100, "step": 1e-6}, {"kt": 100, "step": 1e-7}, {"kt": 100, "step": 1e-6, "relax": 200},
     {"phi": 0.91}, {"phi": 0.93}, {"phi": 0.91, "kt": 100, "step": 1e-6},
