@@ -103,6 +103,24 @@ cdef inline int _cb(int c, int n, int nc) noexcept nogil:
     return <int> ((<long long> c * n) // nc)
 
 
+cdef inline void _kick(const double* fb, const double* ob, bint onebody, int i, double hdt,
+                       double im, double iI, bint rot, const double* vin, const double* win,
+                       double* vout, double* wout) noexcept nogil:
+    """Half kick of disc i with the total force (interaction fb + one-body ob):
+    vout = vin + (dt/2) F/m, wout = win + (dt/2) tau/I (in place when vin is vout)."""
+    cdef double fx = fb[3 * i]
+    cdef double fy = fb[3 * i + 1]
+    cdef double tz = fb[3 * i + 2]
+    if onebody:
+        fx = fx + ob[3 * i]
+        fy = fy + ob[3 * i + 1]
+        tz = tz + ob[3 * i + 2]
+    vout[2 * i] = vin[2 * i] + hdt * fx * im
+    vout[2 * i + 1] = vin[2 * i + 1] + hdt * fy * im
+    if rot:
+        wout[i] = win[i] + hdt * tz * iI
+
+
 cdef inline int _imidx(int kx, int ky) noexcept nogil:
     return (kx + 1) * 3 + (ky + 1)
 
@@ -1034,17 +1052,8 @@ cdef class Engine:
                     if K != NULL:
                         # second half kick, with a NaN/inf probe on the new velocities
                         if K.mob[i]:
-                            fx = fb[3 * i]
-                            fy = fb[3 * i + 1]
-                            tz = fb[3 * i + 2]
-                            if onebody:
-                                fx = fx + ob[3 * i]
-                                fy = fy + ob[3 * i + 1]
-                                tz = tz + ob[3 * i + 2]
-                            K.v[2 * i] = K.v[2 * i] + K.hdt * fx * K.im[i]
-                            K.v[2 * i + 1] = K.v[2 * i + 1] + K.hdt * fy * K.im[i]
-                            if K.rot:
-                                K.w[i] = K.w[i] + K.hdt * tz * K.iI[i]
+                            _kick(fb, ob, onebody, i, K.hdt, K.im[i], K.iI[i], K.rot,
+                                  K.v, K.w, K.v, K.w)
                             bsum = bsum + (K.v[2 * i] * 0.0 + K.v[2 * i + 1] * 0.0)
                         elif K.walls:
                             K.v[2 * i] = K.vp[2 * i]
@@ -1173,19 +1182,10 @@ cdef class Engine:
                         dm = 0.0
                         for i in range(lo, hi):
                             if mob[i]:
-                                fx = fb[3 * i]
-                                fy = fb[3 * i + 1]
-                                tz = fb[3 * i + 2]
-                                if onebody:
-                                    fx = fx + ob[3 * i]
-                                    fy = fy + ob[3 * i + 1]
-                                    tz = tz + ob[3 * i + 2]
-                                v[2 * i] = v[2 * i] + hdt * fx * im[i]
-                                v[2 * i + 1] = v[2 * i + 1] + hdt * fy * im[i]
+                                _kick(fb, ob, onebody, i, hdt, im[i], iI[i], rot, v, w, v, w)
                                 p[2 * i] = p[2 * i] + dt * v[2 * i]
                                 p[2 * i + 1] = p[2 * i + 1] + dt * v[2 * i + 1]
                                 if rot:
-                                    w[i] = w[i] + hdt * tz * iI[i]
                                     th[i] = th[i] + dt * w[i]
                             if fuse:
                                 dxm = (p[2 * i] - rrx) - (T[0] * (pb[2 * i] - rrx) + T[1] * (pb[2 * i + 1] - rry))
@@ -1232,17 +1232,7 @@ cdef class Engine:
                             hi = _cb(c + 1, n, nt)
                             for i in range(lo, hi):
                                 if mob[i]:
-                                    fx = fb[3 * i]
-                                    fy = fb[3 * i + 1]
-                                    tz = fb[3 * i + 2]
-                                    if onebody:
-                                        fx = fx + ob[3 * i]
-                                        fy = fy + ob[3 * i + 1]
-                                        tz = tz + ob[3 * i + 2]
-                                    vp[2 * i] = v[2 * i] + hdt * fx * im[i]
-                                    vp[2 * i + 1] = v[2 * i + 1] + hdt * fy * im[i]
-                                    if rot:
-                                        wp[i] = w[i] + hdt * tz * iI[i]
+                                    _kick(fb, ob, onebody, i, hdt, im[i], iI[i], rot, v, w, vp, wp)
                     code = self._forces_c(&S, True, pred, errbuf, &K)
                     if code != 0:
                         done = st + 1
