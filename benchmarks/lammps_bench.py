@@ -48,23 +48,23 @@ with a two-disc test, LAMMPS 22 Jul 2025 from PyPI)
 So f_n = kn delta - zeta_n v_n, f_t = -kt s - zeta_t v_t, |f_t| <= mu|f_n| with
 KN=kn, ETA_N=zeta_n, KT=kt, XT=zeta_t/zeta_n, MU=mu.
 
-Lees-Edwards: ``remap v`` (default here) makes LAMMPS add the box velocity
-difference to ghost images across the y boundary, so the streaming profile is
-carried by the particles' own velocities (what "start in the affine state"
-means).  ``remap x`` instead moves atoms affinely with the box *in addition*
-to their velocity and does not shift ghost velocities: with the affine initial
-velocity that double-counts the shear and creates a velocity jump of
-gammadot*Ly at the y boundary.  ``--remap x`` is available for comparison.
-
-Dynamics note: the shear period (1) is much shorter than the time a shear
-wave needs to cross the box (Ly/c_t with c_t = O(1): tens of time units
-already for N=1000), so with ``remap v`` the bulk keeps streaming with its
-initial affine velocity while only the Lees-Edwards boundary oscillates: the
-bulk strain keeps growing ~gammadot0*t and contacts start opening within
-~0.5 time units (6 -> 4..6 contacts, mean overlap of the surviving contacts
-grows).  This is real inertia, not a bug.
-``--remap x --v-init zero`` gives the purely affine, static reference (all 6
-contacts kept, tangential springs never loaded).
+Drive (default ``--drive sllod``, as chiralgran): ``remap v`` + lab-frame
+velocities + SLLOD body force f_x = m gamma''(t) (y - <y>) (fix external,
+numpy callback).  ``remap v`` makes LAMMPS add the box velocity difference to
+ghost images across the y boundary (Lees-Edwards); the body force makes the
+affine field follow the box everywhere, so the lattice stays a Bravais lattice
+(6 contacts, overlap 0.014 throughout).  ``--drive inertial`` drops the body
+force: the period (1) is far shorter than the shear-wave crossing time (tens
+of time units), so the bulk keeps its initial streaming velocity, strains
+~gammadot0*t and loses contacts within ~0.5 time units.  ``--remap x`` moves
+atoms affinely *in addition* to their velocity and never shifts ghost
+velocities (double-counts the affine velocity, velocity jump gammadot*Ly at the
+boundary); ``--remap x --v-init zero --drive inertial`` is the purely
+kinematic, static reference (springs never loaded).
+LAMMPS details: fix deform sets the wiggle h_rate only in end_of_step and
+zeroes it in init(), so the first force call of every ``run`` with init has no
+Lees-Edwards velocity offset (done once at ``run 0``; the timed run uses
+``pre no``); ghost images use the tilt/h_rate of the previous step.
 
 Timing: wall clock (time.perf_counter) around ``run STEPS`` after a warm-up
 run; serial (1 MPI rank, OMP_NUM_THREADS=1).  Peak RSS is
@@ -81,6 +81,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from time import perf_counter as _cb_clock  # callback timer; `time` itself may be patched
 
 HERE = Path(__file__).resolve().parent
 REPO_ROOT = HERE.parent
@@ -128,8 +129,18 @@ def triangular_lattice(n: int, spacing: float = SPACING):
 # LAMMPS input
 # --------------------------------------------------------------------------
 def lammps_input(lx, ly, *, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t=0.5, mu=1.0,
-                 strain=1e-3, period=1.0, skin=0.3, remap="v"):
+                 strain=1e-3, period=1.0, skin=0.3, remap="v", drive="sllod", y_ref=None):
     """The LAMMPS commands, split at the point where the atoms are created."""
+    if drive not in ("sllod", "inertial"):
+        raise ValueError(drive)
+    y_ref = ly / 2 if y_ref is None else y_ref
+    sllod = "" if drive != "sllod" else f"""
+# SLLOD body force f_x = m * gamma''(t) * (y - y_ref), gamma''(t) =
+# -(2 pi/Tp)^2 gamma0 sin(2 pi step dt/Tp), y_ref = {y_ref!r}: the affine part of
+# the motion follows the box everywhere, not only through the Lees-Edwards images.
+# Added by a numpy callback (lmp.set_fix_external_callback, ~1-2% of the run);
+# an atom-style variable + fix addforce gives the same forces but is slower.
+fix             sllod all external pf/callback 1 1"""
     xt = zeta_t / zeta_n if zeta_n > 0 else 0.0
     head = f"""\
 units           lj
@@ -152,7 +163,7 @@ neigh_modify    delay 0 every 1 check yes
 timestep        {dt!r}
 fix             integ all nve/sphere disc
 fix             twod all enforce2d
-fix             shear all deform 1 xy wiggle {strain * ly!r} {period!r} remap {remap} units box
+fix             shear all deform 1 xy wiggle {strain * ly!r} {period!r} remap {remap} units box{sllod}
 compute         cnt all contact/atom
 compute         pl all pair/local dist force p4
 thermo_style    custom step cpu xy
@@ -184,7 +195,7 @@ def lammps_importable() -> bool:
 
 
 def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t=0.5, mu=1.0,
-              strain=1e-3, period=1.0, skin=0.3, remap="v", v_init="affine"):
+              strain=1e-3, period=1.0, skin=0.3, remap="v", v_init="affine", drive="sllod"):
     """Run one benchmark in *this* process (needs LAMMPS importable)."""
     _preload_mpi()
     import numpy as np
@@ -204,7 +215,8 @@ def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t
     lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     head, tail = lammps_input(lx, ly, dt=dt, kn=kn, zeta_n=zeta_n, kt=kt, zeta_t=zeta_t, mu=mu,
-                              strain=strain, period=period, skin=skin, remap=remap)
+                              strain=strain, period=period, skin=skin, remap=remap,
+                              drive=drive, y_ref=float(pos[:, 1].mean()))
     lmp.commands_string(head)
     x3 = np.zeros((natoms, 3))
     x3[:, :2] = pos
@@ -218,6 +230,29 @@ def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t
                                v3.ravel().tolist())
     assert created == natoms, (created, natoms)
     lmp.commands_string("\n".join(l for l in tail.splitlines() if not l.startswith("#")))
+    if drive == "sllod":
+        masses = lmp.numpy.extract_atom("rmass")[:natoms]
+        mass = float(masses[0])
+        assert np.all(masses == mass)
+        omega, amp, y_ref = 2 * math.pi / period, (2 * math.pi / period) ** 2 * strain, \
+            float(pos[:, 1].mean())
+
+        zeroed = [-1]
+        cb_time = [0.0]
+
+        def _sllod(caller, ntimestep, nlocal, tag, x, f):
+            tc = _cb_clock()
+            # called in post_force of step `ntimestep` (positions x(t_n));
+            # f is fix external's own per-atom array (y, z stay zero once set)
+            if zeroed[0] != nlocal:
+                f[:, 1:] = 0.0
+                zeroed[0] = nlocal
+            fx = f[:, 0]
+            np.subtract(x[:, 1], y_ref, out=fx)
+            fx *= -mass * amp * math.sin(omega * ntimestep * dt)
+            cb_time[0] += _cb_clock() - tc
+
+        lmp.set_fix_external_callback("sllod", _sllod)
 
     def extract_local():
         arr = lmp.numpy.extract_compute("pl", lm.LMP_STYLE_LOCAL, lm.LMP_TYPE_ARRAY)
@@ -237,12 +272,17 @@ def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t
     lmp.command(f"run {warmup} post no")
     t_warm = time.perf_counter() - t0
 
-    t0 = time.perf_counter()
     # `pre no`: skip init(), which would reset fix deform's wiggle h_rate to 0
     # (LAMMPS sets it only in end_of_step) and give one step of wrong
     # Lees-Edwards ghost velocities; the phase continues (warm-up = k periods).
+    if drive == "sllod":
+        cb_time[0] = 0.0
+    ru0 = resource.getrusage(resource.RUSAGE_SELF)
+    t0 = time.perf_counter()
     lmp.command(f"run {steps} pre no post no")
     seconds = time.perf_counter() - t0
+    ru1 = resource.getrusage(resource.RUSAGE_SELF)
+    cpu_seconds = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     thermo_last = lmp.last_thermo() or {}
     lmp_cpu = float(thermo_last.get("CPU", float("nan")))
 
@@ -257,8 +297,14 @@ def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t
     res = {
         "n": natoms, "nx": nx, "ny": ny, "lx": lx, "ly": ly,
         "steps": steps, "warmup_steps": warmup, "dt": dt, "remap": remap, "v_init": v_init,
+        "drive": drive,
         "seconds": seconds, "lammps_loop_seconds": lmp_cpu, "warmup_seconds": t_warm,
         "us_per_particle_step": seconds / (natoms * steps) * 1e6,
+        # process CPU time: much less sensitive than wall time to other load
+        "cpu_seconds": cpu_seconds,
+        # time inside the SLLOD numpy callback (excl. the ctypes wrapper), part of `seconds`
+        "sllod_callback_seconds": cb_time[0] if drive == "sllod" else 0.0,
+        "us_per_particle_step_cpu": cpu_seconds / (natoms * steps) * 1e6,
         "peak_rss_bytes": peak, "baseline_rss_bytes": rss0,
         "peak_rss_bytes_per_particle": peak / natoms,
         "delta_rss_bytes_per_particle": (peak - rss0) / natoms,
@@ -323,14 +369,14 @@ def _child_env(python: str) -> dict:
 
 def run_lammps(n, steps, dt=0.01, kt=10.0, *, kn=1.0, zeta_n=1.0, zeta_t=0.5, mu=1.0,
                warmup=200, strain=1e-3, period=1.0, skin=0.3, remap="v", v_init="affine",
-               subprocess_per_run=True, timeout=None) -> dict:
+               drive="sllod", subprocess_per_run=True, timeout=None) -> dict:
     """Benchmark N discs in LAMMPS; returns the result dict (see module docstring).
 
     By default runs in a fresh interpreter (the venv's python when lammps is
     not importable here) so that peak RSS is per run.
     """
     kw = dict(warmup=warmup, dt=dt, kn=kn, zeta_n=zeta_n, kt=kt, zeta_t=zeta_t, mu=mu,
-              strain=strain, period=period, skin=skin, remap=remap, v_init=v_init)
+              strain=strain, period=period, skin=skin, remap=remap, v_init=v_init, drive=drive)
     if not subprocess_per_run:
         return _run_here(n, steps, **kw)
     python = _python_with_lammps()
@@ -345,12 +391,13 @@ def run_lammps(n, steps, dt=0.01, kt=10.0, *, kn=1.0, zeta_n=1.0, zeta_t=0.5, mu
 
 
 def _table(results: dict) -> str:
-    hdr = (f"{'N':>7} {'steps':>6} {'seconds':>9} {'us/(p*step)':>12} {'peakRSS/N':>10} "
+    hdr = (f"{'N':>7} {'steps':>6} {'seconds':>9} {'us/(p*step)':>12} {'cpu us/ps':>10} {'peakRSS/N':>10} "
            f"{'dRSS/N':>8} {'6 cont.':>7} {'<overlap>':>10} {'<|fn|>':>9} {'px':>10}")
     rows = [hdr, "-" * len(hdr)]
     for r in results.values():
         rows.append(f"{r['n']:>7} {r['steps']:>6} {r['seconds']:>9.3f} "
-                    f"{r['us_per_particle_step']:>12.4f} {r['peak_rss_bytes_per_particle']:>10.0f} "
+                    f"{r['us_per_particle_step']:>12.4f} {r['us_per_particle_step_cpu']:>10.4f} "
+                    f"{r['peak_rss_bytes_per_particle']:>10.0f} "
                     f"{r['delta_rss_bytes_per_particle']:>8.0f} "
                     f"{str(r['all_six_contacts_start']):>7} {r['mean_overlap']:>10.6f} "
                     f"{r['mean_abs_fn']:>9.6f} {r['px']:>10.2e}")
@@ -366,6 +413,9 @@ def main(argv=None):
     ap.add_argument("--kt", type=float, default=10.0)
     ap.add_argument("--remap", choices=["v", "x"], default="v")
     ap.add_argument("--v-init", choices=["affine", "zero"], default="affine")
+    ap.add_argument("--drive", choices=["sllod", "inertial"], default="sllod",
+                    help="sllod: + body force m*gamma''(t)*(y-y_ref) (as chiralgran); "
+                         "inertial: box/Lees-Edwards images only")
     ap.add_argument("--repeat", type=int, default=1, help="runs per N; the fastest is reported")
     ap.add_argument("--json", type=str, default=None)
     ap.add_argument("--single", type=int, default=None, help=argparse.SUPPRESS)
@@ -376,7 +426,9 @@ def main(argv=None):
 
     if a.print_input is not None:
         _, lx, ly, _, _ = triangular_lattice(a.print_input)
-        print("\n".join(lammps_input(lx, ly, dt=a.dt, kt=a.kt, remap=a.remap)))
+        pos = triangular_lattice(a.print_input)[0]
+        print("\n".join(lammps_input(lx, ly, dt=a.dt, kt=a.kt, remap=a.remap, drive=a.drive,
+                                      y_ref=float(pos[:, 1].mean()))))
         print(f"run 0\nrun {a.warmup} post no\nrun {a.steps} pre no post no   # timed")
         return 0
 
@@ -390,16 +442,17 @@ def main(argv=None):
     results = {}
     for n in a.n:
         runs = [run_lammps(n, a.steps, dt=a.dt, kt=a.kt, warmup=a.warmup, remap=a.remap,
-                           v_init=a.v_init) for _ in range(a.repeat)]
+                           v_init=a.v_init, drive=a.drive) for _ in range(a.repeat)]
         # report the fastest repeat (least disturbed); keep all timings
         r = dict(min(runs, key=lambda q: q["seconds"]))
         r["us_per_particle_step_all"] = [q["us_per_particle_step"] for q in runs]
+        r["us_per_particle_step_cpu_all"] = [q["us_per_particle_step_cpu"] for q in runs]
         r["peak_rss_bytes"] = max(q["peak_rss_bytes"] for q in runs)
         results[str(r["n"])] = r
         print(f"N={r['n']}: {r['us_per_particle_step']:.4f} us/particle-step "
               f"({r['seconds']:.2f} s)", file=sys.stderr, flush=True)
     print(f"LAMMPS {next(iter(results.values()))['lammps_version']}, serial, "
-          f"dt={a.dt}, remap {a.remap}, v_init {a.v_init}")
+          f"dt={a.dt}, remap {a.remap}, v_init {a.v_init}, drive {a.drive}")
     print(_table(results))
     if a.json:
         Path(a.json).write_text(json.dumps(results, indent=2))
