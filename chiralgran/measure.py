@@ -69,11 +69,7 @@ def restore_state(dyn, state):
     """Put ``state`` (from :func:`clone_state`) back into ``dyn``'s engine, including the
     Verlet list with its tangential history, and sync the atoms.  Bit-for-bit: the run
     continues exactly as the original did (tests/test_measure.py)."""
-    eng = dyn.engine
-    eng.set_state(state)
-    eng.set_pairs(state["pair_i"], state["pair_j"], state["pair_image"], state["pair_s"],
-                  state["pair_state"])
-    eng.set_build_state(state["pos_build"], state["h_build"], state["h_prev"])
+    dyn.engine.set_state(state)
     dyn._pull()
 
 
