@@ -273,7 +273,6 @@ cdef class Engine:
     cdef double H[4]
     cdef double Hinv[4]
     cdef double Hdot[4]
-    cdef double Hprev[4]
     cdef double Hb[4]
     cdef public int pbcx, pbcy
     cdef public int gkind
@@ -411,8 +410,7 @@ cdef class Engine:
         self.Href[3] = h[1, 1]
         self.pbcx = 1 if pbc[0] else 0
         self.pbcy = 1 if pbc[1] else 0
-        self._update_cell(self.t, 0)
-        memcpy(self.Hprev, self.H, 4 * sizeof(double))
+        self._update_cell(self.t)
         self.list_valid = False
 
     def set_drive(self, int kind, double amp, double omega, double phase, E,
@@ -448,8 +446,7 @@ cdef class Engine:
             _mat_inv(Dnew, Dinv)
             _mat_mul(Dinv, Dold, tmp)
             _mat_mul(tmp, self.Href, self.Href)
-        self._update_cell(self.t, 0)
-        memcpy(self.Hprev, self.H, 4 * sizeof(double))
+        self._update_cell(self.t)
 
     cdef void _g(self, double t, double* g) noexcept nogil:
         # g, g', g''
@@ -511,12 +508,11 @@ cdef class Engine:
         _mat_mul(V, Dinv, L)
         _mat_mul(acc, Dinv, A)
 
-    cdef void _update_cell(self, double t, int shift_prev) noexcept nogil:
+    cdef void _update_cell(self, double t) noexcept nogil:
+        """H(t) = D(t) Href, dH/dt and H^-1 at time t."""
         cdef double g[3]
         cdef double D[4]
         cdef double Dd[4]
-        if shift_prev:
-            memcpy(self.Hprev, self.H, 4 * sizeof(double))
         if self.cell_follows_drive:
             self._g(t, g)
             D[0] = 1.0 + g[0] * self.E[0]
@@ -562,8 +558,7 @@ cdef class Engine:
         self.Href[1] = h[0, 1]
         self.Href[2] = h[1, 0]
         self.Href[3] = h[1, 1]
-        self._update_cell(self.t, 0)
-        memcpy(self.Hprev, self.H, 4 * sizeof(double))
+        self._update_cell(self.t)
         self.list_valid = False
 
     # ------------------------------------------------------------------ neighbour list
@@ -615,9 +610,7 @@ cdef class Engine:
                 m = floor(tau + 0.5)
                 self.Href[1] -= m * self.Href[0]
                 self.Href[3] -= m * self.Href[2]
-                self._update_cell(self.t, 0)
-                self.Hprev[1] -= m * self.Hprev[0]
-                self.Hprev[3] -= m * self.Hprev[2]
+                self._update_cell(self.t)
         self._D(self.t, D)
         _mat_inv(D, Dinv)
         if self.cell_follows_drive:
@@ -1172,7 +1165,7 @@ cdef class Engine:
                     onebody = self.have_onebody
                     self.t += dt
                     self.step_count += 1
-                    self._update_cell(self.t, 1)
+                    self._update_cell(self.t)
                     if fuse:
                         self._affine_since_build(T)
                     # kick (half) + drift, and the skin criterion on the new positions
@@ -1365,29 +1358,25 @@ cdef class Engine:
         self.list_valid = True
 
     def get_build_state(self):
+        """(positions, cell) at the last neighbour-list build."""
         return (np.array(self.pos_build),
-                np.array([[self.Hb[0], self.Hb[1]], [self.Hb[2], self.Hb[3]]]),
-                np.array([[self.Hprev[0], self.Hprev[1]], [self.Hprev[2], self.Hprev[3]]]))
+                np.array([[self.Hb[0], self.Hb[1]], [self.Hb[2], self.Hb[3]]]))
 
-    def set_build_state(self, pos_build, hb, hprev):
+    def set_build_state(self, pos_build, hb):
+        """Declare the installed list built at ``pos_build`` in cell ``hb``."""
         cdef double[:, ::1] h = np.ascontiguousarray(hb, dtype=np.float64)
-        cdef double[:, ::1] q = np.ascontiguousarray(hprev, dtype=np.float64)
         self.pos_build[:, :] = pos_build
         self.Hb[0] = h[0, 0]
         self.Hb[1] = h[0, 1]
         self.Hb[2] = h[1, 0]
         self.Hb[3] = h[1, 1]
-        self.Hprev[0] = q[0, 0]
-        self.Hprev[1] = q[0, 1]
-        self.Hprev[2] = q[1, 0]
-        self.Hprev[3] = q[1, 1]
         self.list_valid = True
 
     # ------------------------------------------------------------------ full state
     def get_state(self):
         """Everything needed to continue bit for bit, as a dict of numpy arrays/scalars."""
         ii, jj, kk, ss, st, _, _ = self.pairs()
-        pb, hb, hp = self.get_build_state()
+        pb, hb = self.get_build_state()
         H, Hd, Href = self.get_cell()
         return dict(
             pos=np.array(self.pos), vel=np.array(self.vel), theta=np.array(self.theta),
@@ -1410,7 +1399,7 @@ cdef class Engine:
             kn=self.kn, kt=self.kt, zeta_n=self.zeta_n, zeta_t=self.zeta_t, mu=self.mu,
             eps=self.eps, zeta=self.zeta, zeta_r=self.zeta_r, friction=bool(self.friction),
             pair_i=ii, pair_j=jj, pair_image=kk, pair_s=ss, pair_state=st,
-            pos_build=pb, h_build=hb, h_prev=hp, list_valid=bool(self.list_valid),
+            pos_build=pb, h_build=hb, list_valid=bool(self.list_valid),
         )
 
     def set_state(self, d):
@@ -1438,5 +1427,5 @@ cdef class Engine:
         self.obuf[...] = d["onebody"]
         self.have_onebody = bool(d["have_onebody"])
         self.set_pairs(d["pair_i"], d["pair_j"], d["pair_image"], d["pair_s"], d["pair_state"])
-        self.set_build_state(d["pos_build"], d["h_build"], d["h_prev"])
+        self.set_build_state(d["pos_build"], d["h_build"])
         self.list_valid = bool(d["list_valid"])

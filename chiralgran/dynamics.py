@@ -363,9 +363,9 @@ class DrivenDynamics(MolecularDynamics):
             G = np.linalg.solve(D, F @ D)
             eng.x0[:] = rref + (eng.x0 - rref) @ G.T
         # keep the Verlet list: it stays valid under the affine map (checked by skin test)
-        pb, Hb, Hp = eng.get_build_state()
+        pb, Hb = eng.get_build_state()
         eng.set_href(Href_new)
-        eng.set_build_state(pb, Hb, F @ Hp)
+        eng.set_build_state(pb, Hb)
         self._initial_forces()
         self._pull()
         return F
