@@ -45,6 +45,10 @@ DRIVE_KEYS = {
 }
 
 
+#: keys of one [[loads]] entry (a constant point force/torque on chosen discs)
+LOAD_KEYS = {"indices": (list, _REQ), "force": (list, [0.0, 0.0]), "torque": (float, 0.0)}
+
+
 class SceneError(ValueError):
     """A scene file is malformed; the message names the key and the fix."""
 
@@ -77,11 +81,12 @@ def parse_scene(data, base_dir="."):
     Output paths are made absolute relative to ``base_dir`` (the scene file's folder)."""
     if not isinstance(data, dict):
         raise SceneError("a scene must be a TOML table")
+    sections = list(SCHEMA) + ["loads"]
     for sec in data:
-        if sec not in SCHEMA:
-            raise SceneError(f"unknown section 'scene.{sec}'{_near(sec, SCHEMA)}; sections "
-                             f"are {', '.join(SCHEMA)}")
-    out = {}
+        if sec not in sections:
+            raise SceneError(f"unknown section 'scene.{sec}'{_near(sec, sections)}; sections "
+                             f"are {', '.join(sections)}")
+    out = {"loads": _parse_loads(data.get("loads", []))}
     for sec, keys in SCHEMA.items():
         given = data.get(sec, {})
         if not isinstance(given, dict):
@@ -135,6 +140,36 @@ def parse_scene(data, base_dir="."):
     return out
 
 
+def _parse_loads(loads):
+    """[[loads]] entries: indices = [i, ...], force = [fx, fy], torque = t."""
+    if not isinstance(loads, list):
+        raise SceneError("'scene.loads' must be an array of tables ([[loads]] entries), got "
+                         f"{loads!r}")
+    out = []
+    for n, entry in enumerate(loads):
+        where = f"scene.loads[{n}]"
+        if not isinstance(entry, dict):
+            raise SceneError(f"{where} must be a table ([[loads]]), got {entry!r}")
+        for k in entry:
+            if k not in LOAD_KEYS:
+                raise SceneError(f"unknown key '{where}.{k}'{_near(k, LOAD_KEYS)}; [[loads]] "
+                                 f"takes {', '.join(LOAD_KEYS)}")
+        if "indices" not in entry:
+            raise SceneError(f"missing key '{where}.indices': add `indices = [0, 5]` (the discs "
+                             "that carry the load)")
+        idx = entry["indices"]
+        if not (isinstance(idx, list) and idx and all(isinstance(i, int) and
+                                                     not isinstance(i, bool) for i in idx)):
+            raise SceneError(f"{where}.indices must be a non-empty list of integers, got {idx!r}")
+        force = entry.get("force", [0.0, 0.0])
+        if not (isinstance(force, list) and len(force) == 2 and all(
+                isinstance(f, (int, float)) and not isinstance(f, bool) for f in force)):
+            raise SceneError(f"{where}.force must be [fx, fy] (two numbers), got {force!r}")
+        torque = _coerce(f"{where}.torque", float, entry.get("torque", 0.0))
+        out.append({"indices": idx, "force": [float(f) for f in force], "torque": torque})
+    return out
+
+
 def load_scene(path):
     """Read and validate a TOML scene file."""
     path = os.fspath(path)
@@ -157,7 +192,7 @@ def build_scene(scene):
     """(atoms, dyn) for a validated scene dict."""
     from .build import triangular_lattice
     from .calculator import ChiralGranular
-    from .dynamics import DrivenDynamics
+    from .dynamics import DrivenDynamics, PointLoad
     lat, mod, run = scene["lattice"], scene["model"], scene["run"]
     atoms = triangular_lattice(lat["nx"], lat["ny"], lat["phi"], radius=lat["radius"],
                                density=lat["density"], angle=lat["angle"])
@@ -165,7 +200,13 @@ def build_scene(scene):
         atoms.pbc = (True, False, False)
     params = {k: v for k, v in mod.items() if k != "nthreads"}
     atoms.calc = ChiralGranular(**params, nthreads=mod["nthreads"])
-    dyn = DrivenDynamics(atoms, run["dt"], drive=make_drive(scene["drive"]),
+    loads = [PointLoad(ld["indices"], force=ld["force"], torque=ld["torque"])
+             for ld in scene.get("loads", [])]
+    for ld in loads:
+        if ld.indices.max() >= len(atoms) or ld.indices.min() < 0:
+            raise SceneError(f"[[loads]] indices {ld.indices.tolist()} out of range for "
+                             f"{len(atoms)} discs (0 .. {len(atoms) - 1})")
+    dyn = DrivenDynamics(atoms, run["dt"], drive=make_drive(scene["drive"]), loads=loads,
                          scheme=run["scheme"], max_overlap=run["max_overlap"],
                          check_timestep=run["check_timestep"])
     return atoms, dyn

@@ -204,6 +204,11 @@ checkpoint_interval = 100
                                                   r"to drive type 'steady'.*rate"),
     ('[drive]\ntype = "oscillatory"\namplitude = 0.1', r"missing key 'scene.drive.period'"),
     ('[run]\ndt = 0.01\nsteps = -1', r"scene.run.steps must be >= 0"),
+    ('[[loads]]\nforce = [1.0, 0.0]', r"missing key 'scene.loads\[0\].indices'"),
+    ('[[loads]]\nindices = [0]\nforse = [1.0, 0.0]',
+     r"unknown key 'scene.loads\[0\].forse' \(did you mean 'force'\?\)"),
+    ('[[loads]]\nindices = [0]\nforce = [1.0]', r"scene.loads\[0\].force must be \[fx, fy\]"),
+    ('[[loads]]\nindices = []', r"indices must be a non-empty list of integers"),
 ])
 def test_scene_errors(text, msg):
     import tomllib
@@ -284,3 +289,33 @@ def test_progress_bar_only_on_a_tty():
         bar.close()
         assert ("step/s" in file.getvalue()) == shown
         assert bar._done == 400
+
+
+def test_scene_loads_act_on_the_discs():
+    """[[loads]] become PointLoads: a constant force on one disc of a frictionless,
+    undriven lattice changes the total momentum by F t exactly."""
+    import tomllib
+    from chiralgran.scene import build_scene
+    data = tomllib.loads("""
+[lattice]
+nx = 4
+ny = 4
+phi = 0.92
+[model]
+mu = 0.0
+[run]
+dt = 0.01
+steps = 100
+[[loads]]
+indices = [3]
+force = [0.002, -0.001]
+torque = 0.0
+""")
+    atoms, dyn = build_scene(parse_scene(data))
+    p0 = atoms.get_momenta().sum(0)
+    dyn.run(100)
+    np.testing.assert_allclose(atoms.get_momenta().sum(0)[:2] - p0[:2], [0.002, -0.001],
+                               rtol=1e-9)
+    bad = parse_scene(dict(data, loads=[{"indices": [99]}]))
+    with pytest.raises(SceneError, match="out of range for 16 discs"):
+        build_scene(bad)
