@@ -58,6 +58,16 @@ def _near(word, choices):
     return f" (did you mean {m[0]!r}?)" if m else ""
 
 
+def _check_table(where, given, keys, label):
+    """Raise on a non-table or on a key of ``given`` not in ``keys``, naming the key."""
+    if not isinstance(given, dict):
+        raise SceneError(f"'{where}' must be a table ({label}), got {given!r}")
+    for k in given:
+        if k not in keys:
+            raise SceneError(f"unknown key '{where}.{k}'{_near(k, keys)}; {label} takes "
+                             f"{', '.join(keys)}")
+
+
 def _coerce(where, typ, value):
     if typ is bool:
         if not isinstance(value, bool):
@@ -89,12 +99,7 @@ def parse_scene(data, base_dir="."):
     out = {"loads": _parse_loads(data.get("loads", []))}
     for sec, keys in SCHEMA.items():
         given = data.get(sec, {})
-        if not isinstance(given, dict):
-            raise SceneError(f"'scene.{sec}' must be a table ([{sec}]), got {given!r}")
-        for k in given:
-            if k not in keys:
-                raise SceneError(f"unknown key 'scene.{sec}.{k}'{_near(k, keys)}; [{sec}] takes "
-                                 f"{', '.join(keys)}")
+        _check_table(f"scene.{sec}", given, keys, f"[{sec}]")
         sec_out = {}
         for k, (typ, default) in keys.items():
             where = f"scene.{sec}.{k}"
@@ -148,12 +153,7 @@ def _parse_loads(loads):
     out = []
     for n, entry in enumerate(loads):
         where = f"scene.loads[{n}]"
-        if not isinstance(entry, dict):
-            raise SceneError(f"{where} must be a table ([[loads]]), got {entry!r}")
-        for k in entry:
-            if k not in LOAD_KEYS:
-                raise SceneError(f"unknown key '{where}.{k}'{_near(k, LOAD_KEYS)}; [[loads]] "
-                                 f"takes {', '.join(LOAD_KEYS)}")
+        _check_table(where, entry, LOAD_KEYS, "[[loads]]")
         if "indices" not in entry:
             raise SceneError(f"missing key '{where}.indices': add `indices = [0, 5]` (the discs "
                              "that carry the load)")
