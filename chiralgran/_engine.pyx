@@ -264,6 +264,7 @@ cdef class Engine:
     # parameters
     cdef public double kn, kt, zeta_n, zeta_t, mu, eps, zeta, zeta_r
     cdef public bint friction, second_order, use_ext, use_walls, sllod, cell_follows_drive
+    cdef public bint rdrag_flow
     cdef public double skin, overlap_limit
     cdef public int rebuild_every
     cdef public bint want_stress, want_energy, accumulate, store_pair
@@ -363,6 +364,7 @@ cdef class Engine:
         self.eps = 0.0
         self.zeta = 0.0
         self.zeta_r = 0.0
+        self.rdrag_flow = False
         self.friction = False
         self.second_order = True
         self.gkind = G_NONE
@@ -973,6 +975,7 @@ cdef class Engine:
         cdef double zeta_r = self.zeta_r
         cdef double rrx = self.rrefx
         cdef double rry = self.rrefy
+        cdef double wflow = 0.0
         errbuf[0] = 0.0
         self._fill_images(S, stepping, predicted)
         memset(S.sb, 0, nt * 8 * sizeof(double))
@@ -1005,11 +1008,13 @@ cdef class Engine:
         sllod_acc = self.sllod and self.gkind == G_SIN
         self.have_onebody = drag or sllod_acc or rdrag or use_ext
         onebody = self.have_onebody
-        if onebody and (drag or sllod_acc):
+        if onebody and (drag or sllod_acc or (rdrag and self.rdrag_flow)):
             self._rates(self.t, (2 if predicted else 1) if stepping else 0, Dd, L, A)
             if not self.sllod:
                 memset(L, 0, 4 * sizeof(double))
                 memset(A, 0, 4 * sizeof(double))
+            if rdrag and self.rdrag_flow:
+                wflow = 0.5 * (L[2] - L[1])
         if nt > 1 or onebody or K != NULL:
             for c in prange(nt, num_threads=nt, schedule='static'):
                 lo = _cb(c, n, nt)
@@ -1041,7 +1046,7 @@ cdef class Engine:
                             fyo = fyo + S.ef[2 * i + 1]
                         ob[3 * i] = fxo
                         ob[3 * i + 1] = fyo
-                        ob[3 * i + 2] = ((-zeta_r * ws[i]) if rdrag else 0.0) + (S.et[i] if use_ext else 0.0)
+                        ob[3 * i + 2] = ((-zeta_r * (ws[i] - wflow)) if rdrag else 0.0) + (S.et[i] if use_ext else 0.0)
                     if K != NULL:
                         # second half kick, with a NaN/inf probe on the new velocities
                         if K.mob[i]:
@@ -1397,7 +1402,8 @@ cdef class Engine:
             second_order=bool(self.second_order), skin=float(self.skin),
             overlap_limit=float(self.overlap_limit),
             kn=self.kn, kt=self.kt, zeta_n=self.zeta_n, zeta_t=self.zeta_t, mu=self.mu,
-            eps=self.eps, zeta=self.zeta, zeta_r=self.zeta_r, friction=bool(self.friction),
+            eps=self.eps, zeta=self.zeta, zeta_r=self.zeta_r, rdrag_flow=bool(self.rdrag_flow),
+            friction=bool(self.friction),
             pair_i=ii, pair_j=jj, pair_image=kk, pair_s=ss, pair_state=st,
             pos_build=pb, h_build=hb, list_valid=bool(self.list_valid),
         )
@@ -1412,6 +1418,8 @@ cdef class Engine:
         for key in ("use_ext", "use_walls", "second_order", "skin", "overlap_limit", "kn",
                     "kt", "zeta_n", "zeta_t", "mu", "eps", "zeta", "zeta_r", "friction", "dt"):
             setattr(self, key, d[key])
+        # states written before the flow-frame rotational drag existed used the lab frame
+        self.rdrag_flow = bool(d.get("rdrag_flow", False))
         self.t = 0.0
         self.cell_follows_drive = False
         self.set_cell(d["href"], tuple(bool(p) for p in d["pbc"]))

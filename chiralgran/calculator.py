@@ -14,7 +14,7 @@ from ase.calculators.calculator import Calculator, all_changes
 
 from ._engine import Engine
 from .cell import Cell
-from .validation import check_atoms, check_positive
+from .validation import check_atoms, check_positive, check_rotational_drag
 
 __all__ = ["ChiralGranular", "default_threads"]
 
@@ -50,7 +50,18 @@ class ChiralGranular(Calculator):
     eps : float
         Chirality, -1 < eps < 1.  eps > 0 gives clockwise emergent spin.
     zeta, zeta_r : float
-        Substrate drag on translation (relative to the streaming velocity) and rotation.
+        Substrate drag coefficients on translation (force * time / length) and rotation
+        (torque * time), both measured relative to the streaming medium of a SLLOD
+        drive: the force is -zeta (v - L r) and the torque -zeta_r (omega - w), with L the
+        streaming velocity gradient and w the medium's rotation rate (see
+        ``rotational_drag``).  Without a SLLOD drive L = 0 and w = 0.
+    rotational_drag : {"flow", "lab"}
+        Frame of the rotational drag.  ``"flow"`` (default): w = (L_yx - L_xy) / 2, half
+        the vorticity of the streaming flow, the rotation rate of the co-deforming
+        medium that also sets the translational drag.  ``"lab"``: w = 0, the literal
+        -zeta_r theta_dot of the paper's Eq. 2 also under SLLOD.  The two differ only for
+        a SLLOD drive with a rotational part (simple shear) and zeta_r > 0
+        (docs/model.md, "Substrate drag").
     skin : float
         Verlet-list skin (length).
     nthreads : int, optional
@@ -69,10 +80,11 @@ class ChiralGranular(Calculator):
     implemented_properties = ["energy", "free_energy", "forces", "stress", "torques",
                               "stress_full"]
     default_parameters = dict(kn=1.0, kt=10.0, zeta_n=1.0, zeta_t=0.5, mu=1.0, eps=0.0,
-                              zeta=0.0, zeta_r=0.0, skin=0.3)
+                              zeta=0.0, zeta_r=0.0, rotational_drag="flow", skin=0.3)
 
     def __init__(self, kn=1.0, kt=10.0, zeta_n=1.0, zeta_t=0.5, mu=1.0, eps=0.0,
-                 zeta=0.0, zeta_r=0.0, skin=0.3, nthreads=None, **kwargs):
+                 zeta=0.0, zeta_r=0.0, rotational_drag="flow", skin=0.3, nthreads=None,
+                 **kwargs):
         super().__init__(**kwargs)
         for name, val in (("kn", kn), ("kt", kt), ("zeta_n", zeta_n), ("zeta_t", zeta_t),
                           ("mu", mu), ("zeta", zeta), ("zeta_r", zeta_r)):
@@ -82,6 +94,8 @@ class ChiralGranular(Calculator):
         if not (np.isfinite(eps) and -1.0 < eps < 1.0):
             raise ValueError(f"chirality eps must satisfy -1 < eps < 1 (mu_pm = mu (1 +- eps) "
                              f"must stay positive), got eps = {eps!r}")
+        check_rotational_drag(rotational_drag)
+        self.parameters.update(rotational_drag=rotational_drag)
         self.parameters.update(kn=float(kn), kt=float(kt), zeta_n=float(zeta_n),
                                zeta_t=float(zeta_t), mu=float(mu), eps=float(eps),
                                zeta=float(zeta), zeta_r=float(zeta_r), skin=float(skin))
@@ -98,6 +112,8 @@ class ChiralGranular(Calculator):
         return p["mu"] == 0.0 or (p["kt"] == 0.0 and p["zeta_t"] == 0.0)
 
     def set(self, **kwargs):
+        if "rotational_drag" in kwargs:
+            check_rotational_drag(kwargs["rotational_drag"])
         changed = super().set(**kwargs)
         if changed and self.engine is not None:
             self._configure(self.engine)
@@ -110,6 +126,7 @@ class ChiralGranular(Calculator):
         eng.zeta_n, eng.zeta_t = p["zeta_n"], p["zeta_t"]
         eng.mu, eng.eps = p["mu"], p["eps"]
         eng.zeta, eng.zeta_r = p["zeta"], p["zeta_r"]
+        eng.rdrag_flow = check_rotational_drag(p["rotational_drag"]) == "flow"
         eng.friction = not self.frictionless
         if eng.skin != p["skin"]:
             eng.skin = p["skin"]

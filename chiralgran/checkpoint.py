@@ -91,7 +91,8 @@ def _meta(dyn, extra):
         "format_version": list(FORMAT_VERSION),
         "chiralgran_version": __version__,
         "n": len(a),
-        "calculator": {k: float(v) for k, v in dyn.calc.parameters.items()},
+        "calculator": {k: (v if isinstance(v, str) else float(v))
+                       for k, v in dyn.calc.parameters.items()},
         "nthreads": int(dyn.calc.nthreads),
         "drive": drive_to_dict(dyn.drive),
         "loads": _loads_to_list(dyn.loads),
@@ -237,7 +238,10 @@ def load_dynamics(path, cls=None, nthreads=None, **kwargs):
     atoms.set_momenta(mom)
     atoms.arrays["angles"][:] = st["theta"]
     atoms.arrays["angular_velocities"][:] = st["omega"]
-    atoms.calc = ChiralGranular(**meta["calculator"],
+    cpar = dict(meta["calculator"])
+    # checkpoints written before the rotational-drag frame existed used the lab frame
+    cpar.setdefault("rotational_drag", "lab")
+    atoms.calc = ChiralGranular(**cpar,
                                 nthreads=meta.get("nthreads") if nthreads is None else nthreads)
     dm = meta["dynamics"]
     opts = dict(drive=drive_from_dict(meta["drive"]), loads=_loads_from_list(meta["loads"]),

@@ -33,6 +33,9 @@ def _scene_args(p, defaults=DEFAULT_SCENE):
     g.add_argument("--zeta-t", type=float, default=d["zeta_t"], help="tangential dashpot")
     g.add_argument("--zeta", type=float, default=0.0, help="translational substrate drag")
     g.add_argument("--zeta-r", type=float, default=0.0, help="rotational substrate drag")
+    g.add_argument("--rotational-drag", choices=("flow", "lab"), default="flow",
+                   help="frame of the rotational drag: relative to the rotation of the "
+                        "sheared medium (flow, default) or to the lab (docs/model.md)")
     g.add_argument("--phi", type=float, default=d["phi"], help="packing fraction")
     g.add_argument("--nx", type=int, default=d["nx"], help="discs per row")
     g.add_argument("--ny", type=int, default=d["ny"], help="rows (even)")
@@ -49,7 +52,8 @@ def _scene(args, eps):
     from .measure import lattice_scene
     return lattice_scene(args.nx, args.ny, phi=args.phi, eps=eps, mu=args.mu, kt=args.kt,
                          kn=args.kn, zeta_n=args.zeta_n, zeta_t=args.zeta_t, zeta=args.zeta,
-                         zeta_r=args.zeta_r, nthreads=args.threads)
+                         zeta_r=args.zeta_r, rotational_drag=args.rotational_drag,
+                         nthreads=args.threads)
 
 
 def _progress_on(args):

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["check_atoms", "check_positive", "check_finite", "check_overlaps"]
+__all__ = ["check_atoms", "check_positive", "check_finite", "check_overlaps",
+           "check_rotational_drag"]
 
 
 def check_finite(name, value):
@@ -25,6 +26,18 @@ def check_positive(name, value, allow_zero=True):
         raise ValueError(f"{name} must be finite and {need}, got {value!r}: pass a finite "
                          f"{name} {need}")
     return v
+
+
+ROTATIONAL_DRAG_FRAMES = ("flow", "lab")
+
+
+def check_rotational_drag(value):
+    """The frame of the rotational drag, ``"flow"`` or ``"lab"`` (returned unchanged)."""
+    if value not in ROTATIONAL_DRAG_FRAMES:
+        raise ValueError(f"rotational_drag must be 'flow' (drag relative to the rotation of "
+                         f"the streaming medium) or 'lab' (relative to a fixed frame), got "
+                         f"{value!r}")
+    return value
 
 
 def check_atoms(atoms, max_overlap=None):

@@ -20,7 +20,8 @@ State (a plain dict; :func:`state_from_engine` builds one from ``Engine.get_stat
                   cell_follows (H(t) = D(t) href), sllod)
     rref     (2,) reference point of the drive
 
-Params: kn, kt, zeta_n, zeta_t, mu, eps, zeta, zeta_r, and ``rates`` (see
+Params: kn, kt, zeta_n, zeta_t, mu, eps, zeta, zeta_r, rdrag_flow (rotational drag relative
+to the streaming rotation rate (L_yx - L_xy)/2 of a SLLOD drive), and ``rates`` (see
 :func:`drive_rates`).
 """
 from __future__ import annotations
@@ -216,7 +217,8 @@ def _evaluate(state, params, pos, vel, omega, t, velocity, spring=None):
     if fric or loads:
         # NOTE: rotational drag acts whenever rotation is integrated (doc: frictionless
         # mode has no angular integration; with external loads the engine rotates).
-        to -= params["zeta_r"] * omega
+        w = 0.5 * (L[1, 0] - L[0, 1]) if params.get("rdrag_flow", False) else 0.0
+        to -= params["zeta_r"] * (omega - w)
     fo += ext_f
     to += ext_t
     area = abs(np.linalg.det(H))
@@ -320,5 +322,6 @@ def state_from_engine(eng):
                             phase=g["gphase"], E=g["E"], cell_follows=g["cell_follows_drive"],
                             sllod=g["sllod"]),
                  rref=g["rref"])
-    params = {k: g[k] for k in ("kn", "kt", "zeta_n", "zeta_t", "mu", "eps", "zeta", "zeta_r")}
+    params = {k: g[k] for k in ("kn", "kt", "zeta_n", "zeta_t", "mu", "eps", "zeta", "zeta_r",
+                                "rdrag_flow")}
     return state, params

@@ -109,6 +109,15 @@ def test_negative_parameters(name):
         cg.ChiralGranular(**{name: -0.1})
 
 
+@pytest.mark.parametrize("bad", ["Flow", "fluid", None, 1])
+def test_rotational_drag_frame_names_the_choices(bad):
+    with pytest.raises(ValueError, match="rotational_drag must be 'flow'.*or 'lab'"):
+        cg.ChiralGranular(rotational_drag=bad)
+    calc = cg.ChiralGranular()
+    with pytest.raises(ValueError, match="rotational_drag must be 'flow'"):
+        calc.set(rotational_drag=bad)
+
+
 def test_zero_kn():
     with pytest.raises(ValueError, match="kn must be finite and > 0"):
         cg.ChiralGranular(kn=0.0)

@@ -253,3 +253,37 @@ def test_checkpointer_and_metadata(tmp_path):
     assert meta["calculator"]["eps"] == 0.4 and meta["loads"][0]["indices"] == [3, 17]
     assert meta["dynamics"]["nsteps"] == 10 and meta["chiralgran_version"] == cg.__version__
     assert st["pos"].shape == (64, 2)
+
+
+def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path):
+    """The frame of the rotational drag is part of the model: a checkpoint resumes with it,
+    and a checkpoint written before the option existed (no key) resumes in the lab frame,
+    the only frame of those versions, bit for bit."""
+    from chiralgran.checkpoint import load_dynamics, save_checkpoint
+    for frame in ("flow", "lab"):
+        dyn = make("oscillatory")
+        dyn.calc.set(rotational_drag=frame)
+        dyn.run(40)
+        path = save_checkpoint(tmp_path / f"{frame}.ckpt", dyn)
+        back = load_dynamics(path)
+        assert back.calc.parameters["rotational_drag"] == frame
+        assert bool(back.engine.rdrag_flow) == (frame == "flow")
+        dyn.run(30)
+        back.run(30)
+        _state_equal(dyn, back)
+    # an old file: strip the key from the metadata and the engine state
+    with np.load(tmp_path / "lab.ckpt") as z:
+        data = {k: z[k] for k in z.files}
+    meta = json.loads(bytes(data["meta"]).decode())
+    del meta["calculator"]["rotational_drag"]
+    data["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    del data["state.rdrag_flow"]
+    old = tmp_path / "old.ckpt"
+    with open(old, "wb") as fh:
+        np.savez(fh, **data)
+    back = load_dynamics(old)
+    assert back.calc.parameters["rotational_drag"] == "lab" and not back.engine.rdrag_flow
+    ref = load_dynamics(tmp_path / "lab.ckpt")
+    back.run(30)
+    ref.run(30)
+    assert np.array_equal(back.engine.omega, ref.engine.omega)

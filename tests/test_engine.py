@@ -391,3 +391,19 @@ def test_stress_average_of_slabs_equals_cell_for_uniform_drive():
     assert len(samples) == 100
     np.testing.assert_allclose(np.mean(samples, axis=0), avg.mean, rtol=1e-12)
     assert avg.mean[0, 0] < 0 and avg.components.shape == (4,)
+
+
+@pytest.mark.parametrize("frame, spin", [("flow", -0.5), ("lab", 0.0)])
+def test_rotational_drag_frame_free_disc_in_shear_flow(frame, spin):
+    """A free disc in SLLOD steady shear u_x = rate * y with rotational drag relaxes to
+    omega = -rate / 2 (it co-rotates with the medium, the Jeffery result for a disc) in the
+    flow frame and to omega = 0 in the lab frame, with relaxation time I / zeta_r."""
+    rate, zeta_r = 0.02, 2.0
+    atoms = cg.build.discs([[5.0, 7.0]], 1.0, (20.0, 20.0))
+    atoms.calc = cg.ChiralGranular(**PAPER, zeta_r=zeta_r, rotational_drag=frame)
+    atoms.arrays["angular_velocities"][:] = 0.03
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(rate=rate))
+    inertia = np.pi / 2
+    dyn.run(int(round(20 * inertia / zeta_r / 0.01)))   # 20 relaxation times
+    w = atoms.arrays["angular_velocities"][0]
+    np.testing.assert_allclose(w, spin * rate, atol=1e-8 * rate)

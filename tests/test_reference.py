@@ -44,12 +44,14 @@ def packing(seed=1, n_side=8, vscale=0.15, wscale=0.3, **params):
 
 def dynamics(case, scheme, warm=30, seed=1):
     """case "plain": contacts only; "driven": oscillatory shear (Lees-Edwards, SLLOD),
-    translational and rotational drag and constant loads (force and torque)."""
+    translational and rotational drag (flow frame) and constant loads (force and torque);
+    "driven-lab": the same with the rotational drag in the lab frame."""
     if case == "plain":
         atoms = packing(seed)
         dyn = cg.DrivenDynamics(atoms, DT, scheme=scheme)
     else:
-        atoms = packing(seed, zeta=0.2, zeta_r=0.1)
+        frame = "lab" if case == "driven-lab" else "flow"
+        atoms = packing(seed, zeta=0.2, zeta_r=0.1, rotational_drag=frame)
         dyn = cg.DrivenDynamics(atoms, DT, scheme=scheme,
                                 drive=cg.OscillatoryShear(amplitude=0.05, period=5.0),
                                 loads=[cg.PointLoad([0, 5, 7], force=(0.05, -0.02), torque=0.01)])
@@ -74,7 +76,7 @@ def engine_contacts(eng):
 
 
 # ----------------------------------------------------------------------------- (a) one step
-@pytest.mark.parametrize("case", ["plain", "driven"])
+@pytest.mark.parametrize("case", ["plain", "driven", "driven-lab"])
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_step_matches_reference(scheme, case):
     atoms, dyn = dynamics(case, scheme)
@@ -98,8 +100,9 @@ def test_step_matches_reference(scheme, case):
     close(g["omega"], new["omega"], scale(new["omega"]), "angular velocities")
     close(g["forces"], new["contact_force"], scale(new["contact_force"]), "contact forces")
     close(g["torques"], new["contact_torque"], scale(new["contact_torque"]), "contact torques")
-    if case == "driven":
+    if case != "plain":
         assert g["have_onebody"]
+        assert params["rdrag_flow"] == (case == "driven")
         ob = new["onebody_force"]
         close(g["onebody"][:, :2], ob, scale(ob), "one-body forces (drag, SLLOD, loads)")
         close(g["onebody"][:, 2], new["onebody_torque"], scale(new["onebody_torque"]),
@@ -116,7 +119,7 @@ def test_step_matches_reference(scheme, case):
         close([fn, ft], [p["fn"], p["ft"]], fmax, f"pair {key} (fn, ft)")
     # the step really moved things and exercised the drive
     assert np.max(np.abs(g["pos"] - state["pos"])) > 1e-4
-    if case == "driven":
+    if case != "plain":
         assert np.max(np.abs(new["onebody_force"])) > 1e-3
 
 
@@ -168,7 +171,7 @@ def test_wrap_during_step_keeps_lees_edwards_images():
 
 
 # ----------------------------------------------------------------------------- (b) calculator
-@pytest.mark.parametrize("case", ["plain", "driven"])
+@pytest.mark.parametrize("case", ["plain", "driven", "driven-lab"])
 def test_calculator_matches_reference_forces(case):
     """atoms.get_forces(), calc.get_torques(), stress_full, stress, energy: a non-stepping
     evaluation with the committed history and the full-step velocities."""
