@@ -10,11 +10,13 @@ reports for each (docs/validation.md compares):
         C30 comparable to the other entries;
   (iii) gamma_d = 1e-3 with substrate drag zeta = zeta_r = 100 (SM Fig.
         constitutive_full_zf): Ko unchanged, A < 0 and a negative torque-density prestress
-        (paper: sigma_1 = -4.8e-4).
+        (paper: sigma_1 = -4.8e-4).  Rotational drag relative to the sheared medium
+        (``rotational_drag="flow"``, the default, docs/model.md);
+  (iii-lab) the same with the literal lab-frame drag -zeta_r theta_dot.
 
-Also a sweep of zeta_r (0, 1, 3, 10, 30, 100; zeta = 0, since translational drag relative to the
-streaming velocity does nothing to a perfect lattice) on a small lattice, and a check that
-the small lattice reproduces case (i) of the large one.  Prints the tensors as markdown
+Also a sweep of zeta_r (0, 1, 3, 10, 30, 100) in both frames (zeta = 0, since translational
+drag relative to the streaming velocity does nothing to a perfect lattice) on a small
+lattice, and a check that the small lattice reproduces case (i) of the large one.  Prints the tensors as markdown
 tables, writes docs/figures/sm_full_tensor.png and .json.  ~2 min on one core:
 
     python examples/sm_full_tensor.py [--n 16] [--sweep-n 8]
@@ -38,14 +40,18 @@ CASES = (
     ("i", "gamma_d=1e-3", dict(amplitude=1e-3)),
     ("ii", "gamma_d=1e-2", dict(amplitude=1e-2)),
     ("iii", "gamma_d=1e-3, zeta=zeta_r=100", dict(amplitude=1e-3, zeta=100.0, zeta_r=100.0)),
+    ("iii-lab", "as (iii), lab-frame rotational drag",
+     dict(amplitude=1e-3, zeta=100.0, zeta_r=100.0, rotational_drag="lab")),
 )
+FRAMES = ("flow", "lab")
 ZETA_R = (0.0, 1.0, 3.0, 10.0, 30.0, 100.0)
 ROWS = ("s0 pressure", "s1 torque", "s2 shear 1", "s3 shear 2")
 
 
-def measure(n, amplitude=1e-3, zeta=0.0, zeta_r=0.0, eps=S["eps"], kt=S["kt"], phi=S["phi"]):
+def measure(n, amplitude=1e-3, zeta=0.0, zeta_r=0.0, eps=S["eps"], kt=S["kt"], phi=S["phi"],
+            rotational_drag="flow"):
     atoms = lattice_scene(n, n, phi=phi, eps=eps, mu=S["mu"], kt=kt, zeta=zeta,
-                          zeta_r=zeta_r)
+                          zeta_r=zeta_r, rotational_drag=rotational_drag)
     et = ElasticTensor(amplitude=amplitude, period=S["period"], dt=S["dt"], step=S["step"],
                        nsteps=S["nsteps"], relax=S["relax"], average=S["average"],
                        equilibrate=S["equilibrate"], progress=sys.stderr.isatty())
@@ -82,7 +88,7 @@ def figure(results, sweep, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 4, figsize=(17, 4.0))
+    fig, axes = plt.subplots(1, 5, figsize=(21, 4.0))
     for ax, (key, label, et) in zip(axes, results):
         C = et.C
         lim = np.nanmax(np.abs(C))
@@ -94,18 +100,22 @@ def figure(results, sweep, path):
         ax.set_yticks(range(4), ["s0", "s1", "s2", "s3"])
         ax.set_title(f"({key}) {label}\nOmega={et.Omega:+.2e}, tau0={et.prestress[1]:+.2e}",
                      fontsize=9)
-    ax = axes[3]
-    z = np.array([r["zeta_r"] for r in sweep])
-    zz = np.where(z > 0, z, 0.1)
-    ax.plot(zz, [r["Ko"] for r in sweep], "o-", label="Ko")
-    ax.plot(zz, [r["A"] for r in sweep], "s-", label="A")
-    ax.plot(zz, [100 * r["tau0"] for r in sweep], "^-", label="100 x tau0")
-    ax.plot(zz, [100 * r["Omega"] for r in sweep], "v-", label="100 x Omega")
+    ax = axes[4]
+    for frame, ls in zip(FRAMES, ("-", "--")):
+        rows = [r for r in sweep if r["frame"] == frame]
+        if not rows:
+            continue
+        z = np.array([r["zeta_r"] for r in rows])
+        zz = np.where(z > 0, z, 0.1)
+        ax.plot(zz, [r["KoG"] for r in rows], "o" + ls, color="C0", label=f"Ko/G ({frame})")
+        ax.plot(zz, [r["A"] for r in rows], "s" + ls, color="C1", label=f"A ({frame})")
+        ax.plot(zz, [100 * r["tau0"] for r in rows], "^" + ls, color="C2",
+                label=f"100 x tau0 ({frame})")
     ax.axhline(-100 * 4.8e-4, color="k", ls=":", lw=0.8, label="paper 100 x sigma_1")
     ax.set_xscale("log")
     ax.set_xlabel("zeta_r (0 plotted at 0.1)")
-    ax.legend(fontsize=7)
-    ax.set_title("rotational drag sweep (small lattice)", fontsize=9)
+    ax.legend(fontsize=6)
+    ax.set_title("rotational drag sweep: flow (solid) and lab (dashed) frame", fontsize=9)
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path, dpi=120)
@@ -132,21 +142,25 @@ def main():
     sweep = []
     if not args.no_sweep:
         print(f"== zeta_r sweep ({args.sweep_n}x{args.sweep_n}, zeta = 0, gamma_d = 1e-3)")
-        print("| zeta_r | Omega | tau0 | N zeta_r Omega / (2 area) | A | Ko | Ko/G | G1 | G2 "
-              "| Ke |")
-        print("|---|---|---|---|---|---|---|---|---|---|")
-        for zr in ZETA_R:
-            et = measure(args.sweep_n, zeta_r=zr)
-            m = et.moduli
-            area_per = np.pi / S["phi"]      # area per disc (R = 1)
-            bal = zr * et.Omega / (2 * area_per)
-            r = dict(zeta_r=zr, Omega=et.Omega, tau0=et.prestress[1], torque_balance=bal,
-                     A=m["A"], Ko=m["Ko"], KoG=et.Ko_over_G, G1=m["G1"], G2=m["G2"],
-                     Ke=m["Ke"], C=et.C)
-            sweep.append(r)
-            print(f"| {zr:g} | {r['Omega']:+.3e} | {r['tau0']:+.3e} | {bal:+.3e} | "
-                  f"{r['A']:+.4f} | {r['Ko']:+.4f} | {r['KoG']:+.3f} | {r['G1']:.4f} | "
-                  f"{r['G2']:.4f} | {r['Ke']:+.4f} |")
+        print("| frame | zeta_r | Omega | tau0 | N zeta_r Omega / (2 area) | A | Ko | Ko/G | G1 "
+              "| G2 | Ke | C30 |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for frame in FRAMES:
+            for zr in ZETA_R:
+                if frame == "lab" and zr == 0:
+                    continue             # no drag: the frame does not matter
+                et = measure(args.sweep_n, zeta_r=zr, rotational_drag=frame)
+                m = et.moduli
+                area_per = np.pi / S["phi"]      # area per disc (R = 1)
+                bal = zr * et.Omega / (2 * area_per)
+                r = dict(frame=frame, zeta_r=zr, Omega=et.Omega, tau0=et.prestress[1],
+                         torque_balance=bal, A=m["A"], Ko=m["Ko"], KoG=et.Ko_over_G,
+                         G1=m["G1"], G2=m["G2"], Ke=m["Ke"], C=et.C)
+                sweep.append(r)
+                print(f"| {frame} | {zr:g} | {r['Omega']:+.3e} | {r['tau0']:+.3e} | "
+                      f"{bal:+.3e} | {r['A']:+.4f} | {r['Ko']:+.4f} | {r['KoG']:+.3f} | "
+                      f"{r['G1']:.4f} | {r['G2']:.4f} | {r['Ke']:+.4f} | {et.C[3, 0]:+.4f} |",
+                      flush=True)
         small = sweep[0]["C"]
         big = results[0][2].C
         dev = float(np.nanmax(np.abs(small - big)))

@@ -262,17 +262,35 @@ def test_paper_Ko_over_G(kt):
     assert et.Ko_over_G == pytest.approx(0.4, rel=0.15)
 
 
-@pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason="with zeta = zeta_r = 100 the drag-slowed lattice is "
-                   "in another periodic state and Ko/G = 0.06; the paper's behaviour "
-                   "appears at zeta_r ~ 3-10 (docs/validation.md, 'Open discrepancies')")
-def test_drag_leaves_Ko_unchanged():
-    """SM "Torque density": with substrate drag zeta = zeta_r = 100, Ko is unaffected
-    while A < 0 and tau0 < 0.  Ko/G is compared with the drag-free 0.414 (15 %)."""
+def _drag_tensor(frame, modes=(0, 2, 3)):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", measure.LinearityWarning)
-        et = ElasticTensor(step=1e-6, nsteps=4, relax=50, average=50, equilibrate=100,
-                           modes=(2, 3)).compute(lattice_scene(8, 8, eps=0.6, kt=10,
-                                                               zeta=100.0, zeta_r=100.0))
-    assert et.prestress[1] < 0
+        return ElasticTensor(step=1e-6, nsteps=4, relax=50, average=50, equilibrate=100,
+                             modes=modes).compute(lattice_scene(8, 8, eps=0.6, kt=10,
+                                                                zeta=100.0, zeta_r=100.0,
+                                                                rotational_drag=frame))
+
+
+@pytest.mark.validate
+def test_drag_leaves_Ko_unchanged():
+    """SM "Torque density": with substrate drag zeta = zeta_r = 100 (rotational drag
+    relative to the sheared medium, docs/model.md), Ko is unaffected while A < 0 and the
+    torque-density prestress tau0 < 0.  Ko/G is compared with the drag-free 0.414 (15 %),
+    and the shear moduli stay isotropic."""
+    et = _drag_tensor("flow")
+    assert et.linear and et.spinning
+    assert et.prestress[1] < 0 and et.moduli["A"] < 0
     assert et.Ko_over_G == pytest.approx(0.414, rel=0.15)
+    assert abs(et.moduli["G1"] - et.moduli["G2"]) < 0.02 * et.G
+
+
+@pytest.mark.validate
+def test_lab_frame_drag_collapses_Ko():
+    """The literal lab-frame drag -zeta_r theta_dot at zeta_r = 100 is a different model:
+    it resists the oscillating rotation that the drive imposes, the 60-degree bonds slide
+    in the rough sense and Ko/G collapses to ~0.06 with G1 != G2 (docs/validation.md,
+    "Drag: the frame of the rotational drag").  Pins that documented difference."""
+    et = _drag_tensor("lab", modes=(2, 3))
+    assert et.spinning
+    assert et.Ko_over_G < 0.15
+    assert et.moduli["G1"] - et.moduli["G2"] > 0.1

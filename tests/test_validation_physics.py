@@ -136,8 +136,8 @@ def test_spin_window_in_phi_sweep():
 def test_full_tensor_cases():
     """SM full tensors: (i) gamma_d = 1e-3: G1 = G2, Ke = 0, A = 0, tau0 = 0, C30 non-zero
     (measured 0.9 G: larger than the paper's "small"); (ii) gamma_d = 1e-2: G1 != G2,
-    Ke != 0, C20 and C30 comparable to the other entries; (iii) zeta_r = 100: A < 0,
-    tau0 < 0, Ko still positive (but 7x smaller, docs/validation.md)."""
+    Ke != 0, C20 and C30 comparable to the other entries; (iii) zeta = zeta_r = 100: A < 0,
+    tau0 < 0, Ko and G as without drag (docs/validation.md)."""
     proto = dict(relax=50, average=50, equilibrate=100)
     i = tensor(n=8, **proto)
     ii = tensor(n=8, amplitude=1e-2, **proto)
@@ -153,7 +153,9 @@ def test_full_tensor_cases():
     assert abs(ii.moduli["Ke"]) > 0.05 * ii.G
     assert abs(ii.C[2, 0]) > 0.1 * ii.G and abs(ii.C[3, 0]) > 0.3 * ii.G
     assert abs(ii.moduli["A"]) < 1e-10
-    assert iii.moduli["A"] < -0.01 and iii.prestress[1] < -5e-4
+    assert iii.moduli["A"] < -0.01 and iii.prestress[1] < -1e-4
+    assert iii.Ko_over_G == pytest.approx(i.Ko_over_G, rel=0.05)
+    assert abs(iii.moduli["G1"] - iii.moduli["G2"]) < 0.01 * iii.G
 
 
 @pytest.mark.validate
