@@ -1,9 +1,10 @@
 """C30 and rotational drag: what they are made of (docs/validation.md, "C30 and drag: what
 they are made of").
 
-Two SM claims that the default scene does not reproduce (Open discrepancies 1 and 2):
-C30 (shear stress 2 per unit dilation) = 0.378 = 0.89 G where the SM calls it "small", and
-Ko/G = 0.06 at zeta = zeta_r = 100 where the SM says Ko is unchanged.  Controlled
+Two SM claims: C30 (shear stress 2 per unit dilation) = 0.378 = 0.89 G where the SM calls
+it "small" (not reproduced, Open discrepancies), and Ko unchanged at zeta = zeta_r = 100,
+which holds with the rotational drag relative to the sheared medium (the default,
+docs/model.md) and fails with the lab-frame drag (Ko/G = 0.06).  Controlled
 experiments, one change at a time from the default scene (eps = 0.6, kt = 10,
 phi = 0.92, gamma_d = 1e-3, T_d = 1, dt = 0.01; 4x4 lattice, which is N-independent):
 
@@ -12,8 +13,8 @@ phi = 0.92, gamma_d = 1e-3, T_d = 1, dt = 0.01; 4x4 lattice, which is N-independ
      (``engine.store_pair``), unstrained and after one step of +-x;
   B. C30 and C03 (protocol, ``ElasticTensor``) against gamma_d, step size and sign, kt,
      lattice orientation, eps (mirror symmetry: C30 must be odd in eps), relax/average;
-  C. rotational drag: Omega, Ko/G, G1, G2, A, tau0 and the cycle's sliding fractions per
-     family against zeta_r, with zeta = 0 and zeta = zeta_r; also at kt = 100.
+  C. rotational drag in both frames: Omega, Ko/G, G1, G2, A, tau0 and the cycle's sliding
+     fractions per family against zeta_r, with zeta = 0 and zeta = zeta_r; also at kt = 100.
 
 Prints markdown tables and writes docs/figures/c30_drag_investigation.json.  ~20-40 s on 2 shared cores:
 
@@ -37,13 +38,13 @@ from chiralgran.strain import stress_components
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "..", "docs", "figures", "c30_drag_investigation.json")
 BASE = dict(eps=0.6, kt=10.0, phi=0.92, mu=1.0, zeta=0.0, zeta_r=0.0, angle=0.0,
-            amplitude=1e-3)
+            amplitude=1e-3, rotational_drag="flow")
 
 
-def scene(n, eps, kt, phi, mu, zeta, zeta_r, angle, **_):
+def scene(n, eps, kt, phi, mu, zeta, zeta_r, angle, rotational_drag="flow", **_):
     atoms = build.triangular_lattice(n, n, phi=phi, angle=angle)
     atoms.calc = ChiralGranular(kn=1.0, kt=kt, zeta_n=1.0, zeta_t=0.5, mu=mu, eps=eps,
-                                zeta=zeta, zeta_r=zeta_r)
+                                zeta=zeta, zeta_r=zeta_r, rotational_drag=rotational_drag)
     return atoms
 
 
@@ -167,7 +168,8 @@ def main():
     print("## A. C30 by force type and bond family (one cycle, every contact, "
           "steps of +-1e-6, relax", args.relax, "T)")
     dec = {}
-    for lab, over in (("angle 0", {}), ("angle 30", dict(angle=30.0))):
+    for lab, over in (("angle 0", {}), ("angle 30", dict(angle=30.0)),
+                      ("angle 0, zeta_r = 100 (flow frame)", dict(zeta_r=100.0))):
         dec[lab] = decompose(args, **over)
     data["decomposition"] = dec
     for lab, D in dec.items():
@@ -235,41 +237,46 @@ def main():
     data["scan"] = scan
 
     # ---------------------------------------------------------- C. drag
-    print("\n## C. rotational drag (zeta = 0 vs zeta = zeta_r); sliding fractions per family "
-          "(0 / 60 / 120 deg) in the unstrained cycle")
+    print("\n## C. rotational drag in the flow frame (default) and the lab frame, zeta = 0 "
+          "vs zeta = zeta_r; sliding fractions per family (0 / 60 / 120 deg) in the unstrained "
+          "cycle")
     drag = []
-    print("| kt | zeta_r | zeta | Omega | tau0 | N zeta_r Omega/(2A) | A | G1 | G2 | Ko/G | C30 | "
-          "smooth sliding | rough sliding | stick |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| frame | kt | zeta_r | zeta | Omega | tau0 | N zeta_r Omega/(2A) | A | G1 | G2 | "
+          "Ko/G | C30 | smooth sliding | rough sliding | stick |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     area_per = np.pi / 0.92
-    for kt in (10.0, 100.0):
-        zrs = (0.0, 1.0, 3.0, 10.0, 20.0, 25.0, 30.0, 100.0) if kt == 10.0 else \
-            (0.0, 1.0, 3.0, 10.0, 30.0, 100.0)
-        for zr in zrs:
-            both = kt == 10.0 and zr in (1.0, 3.0, 10.0, 30.0, 100.0)
-            for z in ((0.0, zr) if both else (0.0,)):
-                r = tensor(args, kt=kt, zeta=z, zeta_r=zr)
-                dyn, S0, p = equilibrated(args, kt=kt, zeta=z, zeta_r=zr)
-                dyn.run(args.relax * 100)
-                cyc = record_cycle(dyn, 0.0, 100)
-                r.update(zeta=z, zeta_r=zr, kt=kt, cycle=cyc,
-                         tau0_drag=zr * r["Omega"] / (2 * area_per))
-                drag.append(r)
-                print(f"| {kt:g} | {zr:g} | {z:g} | {r['Omega']:+.3e} | {r['tau0']:+.2e} | "
-                      f"{r['tau0_drag']:+.2e} | {r['A']:+.4f} | {r['G1']:.4f} | {r['G2']:.4f} | "
-                      f"{r['Ko_over_G']:+.3f} | {r['C'][3, 0]:+.4f} | "
-                      + " / ".join(f"{v:.2f}" for v in cyc["smooth"]) + " | "
-                      + " / ".join(f"{v:.2f}" for v in cyc["rough"]) + " | "
-                      + " / ".join(f"{v:.2f}" for v in cyc["stick"]) + " |")
+    for frame in ("flow", "lab"):
+        for kt in (10.0, 100.0):
+            zrs = (0.0, 1.0, 3.0, 10.0, 20.0, 25.0, 30.0, 100.0) if kt == 10.0 else \
+                (0.0, 1.0, 3.0, 10.0, 30.0, 100.0)
+            for zr in zrs:
+                if frame == "lab" and zr == 0.0:
+                    continue          # no drag: the frame does not matter
+                both = kt == 10.0 and zr in (1.0, 3.0, 10.0, 30.0, 100.0)
+                for z in ((0.0, zr) if both else (0.0,)):
+                    r = tensor(args, kt=kt, zeta=z, zeta_r=zr, rotational_drag=frame)
+                    dyn, S0, p = equilibrated(args, kt=kt, zeta=z, zeta_r=zr,
+                                              rotational_drag=frame)
+                    dyn.run(args.relax * 100)
+                    cyc = record_cycle(dyn, 0.0, 100)
+                    r.update(frame=frame, zeta=z, zeta_r=zr, kt=kt, cycle=cyc,
+                             tau0_drag=zr * r["Omega"] / (2 * area_per))
+                    drag.append(r)
+                    print(f"| {frame} | {kt:g} | {zr:g} | {z:g} | {r['Omega']:+.3e} | {r['tau0']:+.2e} | "
+                          f"{r['tau0_drag']:+.2e} | {r['A']:+.4f} | {r['G1']:.4f} | "
+                          f"{r['G2']:.4f} | {r['Ko_over_G']:+.3f} | {r['C'][3, 0]:+.4f} | "
+                          + " / ".join(f"{v:.2f}" for v in cyc["smooth"]) + " | "
+                          + " / ".join(f"{v:.2f}" for v in cyc["rough"]) + " | "
+                          + " / ".join(f"{v:.2f}" for v in cyc["stick"]) + " |", flush=True)
     data["drag"] = drag
     # longer relaxation at the two large drags (is the collapse a transient?)
     print("\nlonger protocol (relax 50 / average 50) at kt = 10, zeta = 0:")
     long = []
-    for zr in (30.0, 100.0):
-        r = tensor(args, zeta_r=zr, relax=50, average=50)
-        r["zeta_r"] = zr
+    for frame, zr in (("flow", 100.0), ("lab", 30.0), ("lab", 100.0)):
+        r = tensor(args, zeta_r=zr, relax=50, average=50, rotational_drag=frame)
+        r.update(zeta_r=zr, frame=frame)
         long.append(r)
-        print(f"  zeta_r = {zr:g}: Omega {r['Omega']:+.3e}, Ko/G {r['Ko_over_G']:+.3f}, "
+        print(f"  {frame}, zeta_r = {zr:g}: Omega {r['Omega']:+.3e}, Ko/G {r['Ko_over_G']:+.3f}, "
               f"G1 {r['G1']:.4f}, G2 {r['G2']:.4f}, A {r['A']:+.4f}, tau0 {r['tau0']:+.2e}")
     data["drag_long"] = long
     data["wall_s"] = time.time() - t0
