@@ -132,6 +132,10 @@ def parse_scene(data, base_dir="."):
         if drv[k] is None:
             drv[k] = v
     out["drive"] = {k: v for k, v in drv.items() if k in allowed}
+    frame = out["model"]["rotational_drag"]
+    if frame not in ("flow", "lab"):
+        raise SceneError(f"scene.model.rotational_drag must be 'flow' (drag relative to the "
+                         f"sheared medium) or 'lab', got {frame!r}")
     # simple ranges (the library checks the physics)
     for sec, k in (("run", "steps"), ("output", "interval"), ("output", "checkpoint_interval")):
         if out[sec][k] < (0 if k == "steps" else 1):

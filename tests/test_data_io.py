@@ -204,6 +204,7 @@ checkpoint_interval = 100
                                                   r"to drive type 'steady'.*rate"),
     ('[drive]\ntype = "oscillatory"\namplitude = 0.1', r"missing key 'scene.drive.period'"),
     ('[run]\ndt = 0.01\nsteps = -1', r"scene.run.steps must be >= 0"),
+    ('[model]\nrotational_drag = "fluid"', r"scene.model.rotational_drag must be 'flow' .* or 'lab'"),
     ('[[loads]]\nforce = [1.0, 0.0]', r"missing key 'scene.loads\[0\].indices'"),
     ('[[loads]]\nindices = [0]\nforse = [1.0, 0.0]',
      r"unknown key 'scene.loads\[0\].forse' \(did you mean 'force'\?\)"),
