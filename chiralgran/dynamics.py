@@ -338,9 +338,15 @@ class DrivenDynamics(MolecularDynamics):
         if F is None:
             if mode is None or magnitude is None:
                 raise ValueError("give mode (0..3) and magnitude, or a 2x2 deformation gradient F")
+            if not np.isfinite(float(magnitude)):
+                raise ValueError(f"strain step magnitude {magnitude!r} contains NaN or inf: pass "
+                                 "a finite magnitude")
             F = deformation_gradient(mode, magnitude)
         F = np.asarray(F, float).reshape(2, 2)
-        if not np.all(np.isfinite(F)) or np.linalg.det(F) <= 0.05:
+        if not np.all(np.isfinite(F)):
+            raise ValueError(f"strain step F = {F.tolist()} contains NaN or inf: pass a finite "
+                             "deformation gradient (or a finite magnitude)")
+        if np.linalg.det(F) <= 0.05:
             raise ValueError(f"strain step F = {F.tolist()} would invert or collapse the box "
                              f"(det F = {np.linalg.det(F):.3g}); use a smaller step")
         self._push_if_changed()

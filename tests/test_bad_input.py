@@ -148,12 +148,20 @@ def test_boundary_shear_needs_open_y():
 
 @pytest.mark.parametrize("kw", [dict(F=[[-1.0, 0.0], [0.0, 1.0]]),
                                 dict(F=[[1.0, 2.0], [1.0, 2.0]]),
-                                dict(mode=0, magnitude=-3.0),
-                                dict(F=[[np.nan, 0], [0, 1]])])
+                                dict(mode=0, magnitude=-3.0)])
 def test_strain_step_inverting_box(kw):
     dyn = cg.DrivenDynamics(lattice(), 0.01)
     before = dyn.atoms.cell.array.copy()
     with pytest.raises(ValueError, match="would invert or collapse the box.*smaller step"):
+        dyn.apply_strain(**kw)
+    assert np.array_equal(dyn.atoms.cell.array, before)
+
+
+@pytest.mark.parametrize("kw", [dict(F=[[np.nan, 0], [0, 1]]), dict(mode=3, magnitude=np.inf)])
+def test_strain_step_not_finite(kw):
+    dyn = cg.DrivenDynamics(lattice(), 0.01)
+    before = dyn.atoms.cell.array.copy()
+    with pytest.raises(ValueError, match="contains NaN or inf: pass a finite"):
         dyn.apply_strain(**kw)
     assert np.array_equal(dyn.atoms.cell.array, before)
 
