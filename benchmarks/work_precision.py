@@ -6,9 +6,10 @@ zeta_t = 0.5, mu = 1):
 
 * collision: two discs (R = 1 and 1.4) in an oblique collision with spin, relative speed
   0.2, impact parameter 0.8 (sliding and sticking both occur); end state at t = 20, long
-  after separation; 16 independent copies with initial gaps staggered by up to 0.05, so
-  that the error (RMS over the copies) averages over the phase of contact onset within
-  a step;
+  after separation; 16 independent copies whose contact onsets are staggered by
+  (k + 1/2)/16 of the step dt being measured, so that the error (RMS over the copies)
+  averages over the phase of contact onset within a step (the copies are the same
+  collision shifted in time, so their exact end states are identical);
 * lattice: 32 x 32 triangular lattice, phi = 0.92, oscillatory shear amplitude 0.01,
   period 1; end state after one period.
 
@@ -42,12 +43,18 @@ SCHEMES = ("verlet", "verlet-predicted")
 
 
 def collision(dt, scheme, npairs=16):
-    # npairs independent copies, initial gaps staggered over 0.05 so that the contact
-    # onset falls at every phase of the time step: a single collision's error is a
-    # sawtooth in dt (onset and release are not located in time), the ensemble RMS is not
+    # npairs independent copies of one collision, shifted in time so that the contact
+    # onset falls at npairs evenly spaced phases of the step dt: a single collision's error
+    # is first order with a phase-dependent constant (onset and release are not located in
+    # time, docs/model.md), the ensemble RMS averages over the phase.  The approach is a
+    # free flight at relative speed 0.2 along x, so an extra gap 0.2 * tau delays the onset
+    # by tau.  (The gaps used to be staggered by 0.05 k / npairs, i.e. onsets 1/64 apart:
+    # commensurate with the dyadic steps, the copies had only 8, 4, 2 distinct phases at
+    # dt = 0.005, 0.0025, 0.00125, which made the error look like it stalled.)
     k = np.arange(npairs)
     base = np.column_stack([20.0 * (k % 4) + 5.0, 20.0 * (k // 4) + 10.0])
-    off = np.column_stack([3.0 + 0.05 * k / npairs, np.full(npairs, 0.8)])
+    tau = dt * (k + 0.5) / npairs
+    off = np.column_stack([3.0 + 0.2 * tau, np.full(npairs, 0.8)])
     pos = np.empty((2 * npairs, 2))
     pos[0::2], pos[1::2] = base, base + off
     radii = np.tile([1.0, 1.4], npairs)

@@ -487,3 +487,58 @@ def test_order_verlet_with_damping():
     measured 1.04, 1.02), as docs/model.md states."""
     p = observed_orders("verlet", 1.0, 0.5, PRACTICAL)
     assert np.all(np.abs(p - 1) < 0.3), p
+
+
+# ------------------------------------------------------- whole collision (onset, sliding)
+def shifted_collisions(dt, scheme, zeta_n, ncopies=8, T=12.0):
+    """ncopies time-shifted copies of one oblique collision with spin (R = 1 and 1.4,
+    relative speed 0.2, impact parameter 0.8; kt = 100, zeta_t = 0.5, mu = 1, eps = 0.6:
+    it sticks and slides in both senses), onsets at (k + 1/2)/ncopies of a step (the
+    approach is a free flight, an extra gap 0.2 tau delays the onset by tau).  The exact
+    end states (v, R w) of the copies are identical; returns them, (ncopies, 6)."""
+    k = np.arange(ncopies)
+    base = np.column_stack([10.0 * (k % 4) + 5.0, 10.0 * (k // 4) + 5.0])
+    tau = dt * (k + 0.5) / ncopies
+    off = np.column_stack([3.0 + 0.2 * tau, np.full(ncopies, 0.8)])
+    pos = np.empty((2 * ncopies, 2))
+    pos[0::2], pos[1::2] = base, base + off
+    atoms = cg.build.discs(pos, np.tile([1.0, 1.4], ncopies), (L, L))
+    v = np.zeros((2 * ncopies, 3))
+    v[0::2, 0] = 0.2
+    atoms.set_velocities(v)
+    atoms.arrays["angular_velocities"][:] = np.tile([0.3, -0.1], ncopies)
+    atoms.calc = cg.ChiralGranular(kn=1.0, kt=100.0, zeta_n=zeta_n, zeta_t=0.5, mu=1.0,
+                                   eps=0.6, nthreads=1)
+    dyn = cg.DrivenDynamics(atoms, dt, scheme=scheme, check_timestep=False)
+    dyn.run(int(round(T / dt)))
+    eng = dyn.engine
+    assert eng.npairs == 0 or not np.any(eng.pairs()[4])     # all released
+    return np.column_stack([eng.vel, eng.omega * eng.radius]).reshape(ncopies, 6)
+
+
+def collision_order(scheme, zeta_n, dts=0.01 / 2.0 ** np.arange(4)):
+    ref = shifted_collisions(dts[-1] / 16, scheme, zeta_n)[0]
+    err = [np.sqrt(np.mean(np.sum((shifted_collisions(dt, scheme, zeta_n) - ref) ** 2, 1)))
+           / np.linalg.norm(ref) for dt in dts]
+    return np.polyfit(np.log(dts), np.log(err), 1)[0], err
+
+
+def test_order_predicted_sliding_collision_without_normal_dashpot():
+    """With zeta_n = 0 the forces are continuous at onset and release (f_n = kn delta
+    starts from 0 and |f_t| <= mu_eff |f_n|), and verlet-predicted is second order through
+    a whole collision with sticking, sliding in both senses and the spring reset at the
+    predicted velocity (measured 2.0): the sliding logic adds no first-order error."""
+    p, err = collision_order("verlet-predicted", 0.0)
+    assert abs(p - 2) < 0.25, (p, err)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_order_sliding_collision_with_normal_dashpot(scheme):
+    """With zeta_n > 0 the normal dashpot switches on and off with a jump of zeta_n |vn|
+    (and mu_eff |f_n| with it) at onset and release, which are not located inside the step:
+    the whole collision is first order for both schemes, at the same level at small steps
+    (docs/model.md, docs/performance.md "Work-precision"; this was the "error floor" of
+    verlet-predicted, seen through onset phases that were commensurate with the steps)."""
+    p, err = collision_order(scheme, 1.0)
+    assert abs(p - 1) < 0.3, (p, err)
+    assert 1e-5 < err[-1] < 1e-4, err
