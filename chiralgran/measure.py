@@ -341,6 +341,25 @@ class ElasticTensor:
                 bar.update(1)
         return out, spin
 
+    def _apply_step(self, dyn, mode, magnitude):
+        """Apply one step strain of the protocol (hook for subclasses).
+
+        Parameters
+        ----------
+        dyn : DrivenDynamics
+            The driven dynamics, at the current level.
+        mode : int
+            Basis strain e_mode (0..3).
+        magnitude : float
+            Strain increment to the next level, ``(level - current) * step``.
+
+        Returns
+        -------
+        ndarray
+            The 2x2 deformation gradient applied (``DrivenDynamics.apply_strain``).
+        """
+        return dyn.apply_strain(mode, magnitude)
+
     def _trajectory(self, dyn, mode, nsp, bar):
         """Run the protocol from the current state: per level, per-period stresses of the
         averaging window.  mode None = baseline (no steps)."""
@@ -349,7 +368,7 @@ class ElasticTensor:
         cur = 0.0
         for lev in self.levels:
             if mode is not None and lev != cur:
-                dyn.apply_strain(mode, (lev - cur) * self.step)
+                self._apply_step(dyn, mode, (lev - cur) * self.step)
                 cur = lev
             if self.relax:
                 self._window(dyn, nsp, self.relax, bar)

@@ -106,18 +106,8 @@ class StepET(ElasticTensor):
         super().__init__(**kw)
         self.history = history
 
-    def _trajectory(self, dyn, mode, nsp, bar):
-        res, spins, cur = [], [], 0.0
-        for lev in self.levels:
-            if mode is not None and lev != cur:
-                strain_step(dyn, mode, (lev - cur) * self.step, self.history)
-                cur = lev
-            if self.relax:
-                self._window(dyn, nsp, self.relax, bar)
-            s, w = self._window(dyn, nsp, self.average, bar)
-            res.append(s)
-            spins.append(w)
-        return np.array(res), np.array(spins)
+    def _apply_step(self, dyn, mode, magnitude):
+        return strain_step(dyn, mode, magnitude, self.history)
 
 
 # ------------------------------------------------------------------ second route
