@@ -14,17 +14,14 @@ the numbers, writes docs/figures/fig3ab_spin.png and .json.  ~1-2 min on one cor
 
     python examples/fig3ab_spin.py [--n 8] [--equilibrate 200]
 """
-import argparse
-import os
 import time
 
 import numpy as np
 
+from _common import default_out, figure_parser, pyplot, save_figure, write_results
 from chiralgran.measure import EmergentSpin, lattice_scene
-from chiralgran.results import write_json
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-OUT = os.path.join(HERE, "..", "docs", "figures", "fig3ab_spin.png")
+OUT = default_out("fig3ab_spin")
 PHI_CONTACT = np.pi / (2 * np.sqrt(3))           # 0.9069: neighbours touch
 EPS = sorted(set(np.round(np.arange(0.0, 0.901, 0.05), 3).tolist()
                  + [0.01, 0.02, 0.03, 0.12, 0.14, 0.16, 0.18]))
@@ -78,57 +75,47 @@ def linear_fit(rows, lo, hi):
                 eps_c=float(-c / s), max_rel_residual=float(np.abs(res).max() / np.abs(y).max()))
 
 
+def _scan_column(top, bottom, rows, key, fits=None):
+    """Omega (top) and sliding fractions (bottom) against ``key``, one line per kt; with
+    ``fits`` (the eps scan) the linear fit of every kt is drawn dotted."""
+    for k, kt in enumerate(sorted({r["kt"] for r in rows})):
+        mk, c = "os^"[k % 3], f"C{k}"
+        rr = [r for r in rows if r["kt"] == kt]
+        x = np.array([r[key] for r in rr])
+        top.plot(x, [r["Omega"] for r in rr], mk + "-", ms=4, color=c, label=f"kt={kt:g}")
+        if fits is not None:
+            f = fits[str(kt)]
+            xx = np.linspace(max(f["eps_c"], 0), 0.9, 2)
+            top.plot(xx, f["slope"] * xx + f["intercept"], "k:", lw=0.8)
+        bottom.plot(x, [r["slide_smooth"] for r in rr], mk + "-", ms=3, color=c,
+                    label=f"smooth, kt={kt:g}")
+        bottom.plot(x, [r["slide_rough"] for r in rr], mk + "--", ms=3, mfc="none",
+                    color=c, label=f"rough, kt={kt:g}")
+
+
 def figure(eps_rows, phi_rows, fits, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.4), sharex="col",
                              gridspec_kw=dict(height_ratios=(2, 1)))
-    for k, kt in enumerate(sorted({r["kt"] for r in eps_rows})):
-        mk, c = "os^"[k % 3], f"C{k}"
-        rr = [r for r in eps_rows if r["kt"] == kt]
-        e = np.array([r["eps"] for r in rr])
-        axes[0, 0].plot(e, [r["Omega"] for r in rr], mk + "-", ms=4, color=c,
-                        label=f"kt={kt:g}")
-        f = fits[str(kt)]
-        xx = np.linspace(max(f["eps_c"], 0), 0.9, 2)
-        axes[0, 0].plot(xx, f["slope"] * xx + f["intercept"], "k:", lw=0.8)
-        axes[1, 0].plot(e, [r["slide_smooth"] for r in rr], mk + "-", ms=3, color=c,
-                        label=f"smooth, kt={kt:g}")
-        axes[1, 0].plot(e, [r["slide_rough"] for r in rr], mk + "--", ms=3, mfc="none",
-                        color=c, label=f"rough, kt={kt:g}")
+    _scan_column(axes[0, 0], axes[1, 0], eps_rows, "eps", fits)
     axes[0, 0].set_ylabel("Omega (rad / time)")
     axes[0, 0].set_title("(a) phi = 0.92 (dotted: linear fits)", fontsize=9)
     axes[0, 0].legend(fontsize=8)
     axes[1, 0].set_xlabel("eps")
     axes[1, 0].set_ylabel("sliding fraction")
     axes[1, 0].legend(fontsize=7)
-    for k, kt in enumerate(sorted({r["kt"] for r in phi_rows})):
-        mk, c = "os^"[k % 3], f"C{k}"
-        rr = [r for r in phi_rows if r["kt"] == kt]
-        p = np.array([r["phi"] for r in rr])
-        axes[0, 1].plot(p, [r["Omega"] for r in rr], mk + "-", ms=4, color=c,
-                        label=f"kt={kt:g}")
-        axes[1, 1].plot(p, [r["slide_smooth"] for r in rr], mk + "-", ms=3, color=c,
-                        label=f"smooth, kt={kt:g}")
-        axes[1, 1].plot(p, [r["slide_rough"] for r in rr], mk + "--", ms=3, mfc="none",
-                        color=c, label=f"rough, kt={kt:g}")
+    _scan_column(axes[0, 1], axes[1, 1], phi_rows, "phi")
     for ax in axes[:, 1]:
         ax.axvline(PHI_CONTACT, color="grey", ls=":", lw=0.8)
     axes[0, 1].set_title("(b) eps = 0.6 (dotted: contact at pi/(2 sqrt 3))", fontsize=9)
     axes[0, 1].legend(fontsize=8)
     axes[1, 1].set_xlabel("phi")
     axes[1, 1].legend(fontsize=7)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=OUT, help="PNG path (JSON written next to it)")
-    ap.add_argument("--n", type=int, default=8, help="lattice nx = ny")
+    ap = figure_parser(__doc__, OUT, 8)
     ap.add_argument("--equilibrate", type=int, default=200, help="periods before measuring")
     ap.add_argument("--average", type=int, default=100, help="periods measured")
     ap.add_argument("--kt", type=float, nargs="+", default=[10.0, 100.0],
@@ -182,10 +169,9 @@ def main():
     print(f"N check (eps 0.6, kt 10): Omega {small['Omega']:+.6e} ({args.n}x{args.n}) vs "
           f"{big['Omega']:+.6e} ({2 * args.n}x{2 * args.n})")
     figure(eps_rows, phi_rows, fits, args.out)
-    js = os.path.splitext(args.out)[0] + ".json"
-    write_json(dict(eps_scan=eps_rows, phi_scan=phi_rows, fits=fits, N_check=[small, big],
-                    zero_threshold=ZERO, phi_contact=PHI_CONTACT), js)
-    print(f"wrote {args.out} and {js} ({time.time() - t0:.0f} s)")
+    write_results(args.out, dict(eps_scan=eps_rows, phi_scan=phi_rows, fits=fits,
+                                 N_check=[small, big], zero_threshold=ZERO,
+                                 phi_contact=PHI_CONTACT), t0)
 
 
 if __name__ == "__main__":

@@ -12,19 +12,16 @@ docs/figures/fig3de_ko.png and .json.  ~2.5 min on one core:
 
     python examples/fig3de_ko.py [--n 8]
 """
-import argparse
-import os
 import time
 import warnings
 
 import numpy as np
 
+from _common import default_out, figure_parser, pyplot, save_figure, write_results
 from chiralgran import theory
 from chiralgran.measure import ElasticTensor, LinearityWarning, lattice_scene
-from chiralgran.results import write_json
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-OUT = os.path.join(HERE, "..", "docs", "figures", "fig3de_ko.png")
+OUT = default_out("fig3de_ko")
 EPS = sorted(set(np.round(np.arange(0.0, 0.901, 0.05), 3).tolist() + [0.12, 0.14, 0.16]))
 PHI = [0.905, 0.9075, 0.91, 0.9125, 0.915, 0.92, 0.925, 0.93, 0.9325, 0.935, 0.94, 0.945,
        0.95, 0.96, 0.97]
@@ -63,9 +60,7 @@ def print_rows(rows, key):
 
 
 def figure(eps_rows, phi_rows, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     for ax, rows, key in ((axes[0], eps_rows, "eps"), (axes[1], phi_rows, "phi")):
         for kt, c in ((10.0, "C0"), (100.0, "C3")):
@@ -89,16 +84,11 @@ def figure(eps_rows, phi_rows, path):
     axes[0].set_title("(d) phi = 0.92", fontsize=9)
     axes[1].set_title("(e) eps = 0.6", fontsize=9)
     axes[1].axvline(np.pi / (2 * np.sqrt(3)), color="grey", ls=":", lw=0.8)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=OUT, help="PNG path (JSON written next to it)")
-    ap.add_argument("--n", type=int, default=8, help="lattice nx = ny")
+    ap = figure_parser(__doc__, OUT, 8)
     ap.add_argument("--kt", type=float, nargs="+", default=[10.0, 100.0])
     args = ap.parse_args()
     t0 = time.time()
@@ -114,9 +104,7 @@ def main():
         print_rows(rows, "phi")
         phi_rows += rows
     figure(eps_rows, phi_rows, args.out)
-    js = os.path.splitext(args.out)[0] + ".json"
-    write_json(dict(eps_scan=eps_rows, phi_scan=phi_rows, protocol=PROTOCOL), js)
-    print(f"wrote {args.out} and {js} ({time.time() - t0:.0f} s)")
+    write_results(args.out, dict(eps_scan=eps_rows, phi_scan=phi_rows, protocol=PROTOCOL), t0)
 
 
 if __name__ == "__main__":

@@ -21,20 +21,17 @@ tables, writes docs/figures/sm_full_tensor.png and .json.  ~2 min on one core:
 
     python examples/sm_full_tensor.py [--n 16] [--sweep-n 8]
 """
-import argparse
-import os
 import sys
 import time
 import warnings
 
 import numpy as np
 
+from _common import default_out, figure_parser, pyplot, save_figure, write_results
 from chiralgran.cli import DEFAULT_SCENE as S
 from chiralgran.measure import ElasticTensor, lattice_scene
-from chiralgran.results import write_json
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-OUT = os.path.join(HERE, "..", "docs", "figures", "sm_full_tensor.png")
+OUT = default_out("sm_full_tensor")
 
 CASES = (
     ("i", "gamma_d=1e-3", dict(amplitude=1e-3)),
@@ -85,9 +82,7 @@ def summary_line(et):
 
 
 def figure(results, sweep, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, axes = plt.subplots(1, 5, figsize=(21, 4.0))
     for ax, (key, label, et) in zip(axes, results):
         C = et.C
@@ -116,16 +111,11 @@ def figure(results, sweep, path):
     ax.set_xlabel("zeta_r (0 plotted at 0.1)")
     ax.legend(fontsize=6)
     ax.set_title("rotational drag sweep: flow (solid) and lab (dashed) frame", fontsize=9)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=OUT, help="PNG path (JSON written next to it)")
-    ap.add_argument("--n", type=int, default=16, help="lattice nx = ny of cases i-iii")
+    ap = figure_parser(__doc__, OUT, 16, "lattice nx = ny of cases i-iii")
     ap.add_argument("--sweep-n", type=int, default=8, help="lattice of the zeta_r sweep")
     ap.add_argument("--no-sweep", action="store_true", help="skip the zeta_r sweep")
     args = ap.parse_args()
@@ -169,9 +159,7 @@ def main():
         data["N_check_max_abs_diff"] = dev
     data["zeta_r_sweep"] = sweep
     figure(results, sweep, args.out)
-    js = os.path.splitext(args.out)[0] + ".json"
-    write_json(data, js)
-    print(f"wrote {args.out} and {js} ({time.time() - t0:.0f} s)")
+    write_results(args.out, data, t0)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,103 @@
+"""Helpers shared by the figure scripts of ``examples/`` (not an example itself).
+
+The scripts import it as ``_common``: Python puts the folder of the script it runs first
+on ``sys.path``, so ``python examples/NAME.py`` finds it from any working directory.
+"""
+import argparse
+import os
+import time
+
+from chiralgran.results import write_json
+
+FIGURES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "figures")
+
+
+def default_out(name):
+    """Default PNG path of a figure script.
+
+    Parameters
+    ----------
+    name : str
+        File name without extension, e.g. ``"fig3ab_spin"``.
+
+    Returns
+    -------
+    str
+        ``docs/figures/<name>.png`` relative to this folder.
+    """
+    return os.path.join(FIGURES, name + ".png")
+
+
+def figure_parser(doc, out, n, n_help="lattice nx = ny"):
+    """Command-line parser with the options every figure script has.
+
+    Parameters
+    ----------
+    doc : str
+        The script's docstring; its first line is the description.
+    out : str
+        Default of ``--out`` (PNG path; the JSON is written next to it).
+    n : int
+        Default of ``--n`` (lattice size).
+    n_help : str
+        Help text of ``--n``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Parser with ``--out`` and ``--n``; the script adds its own options.
+    """
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--out", default=out, help="PNG path (JSON written next to it)")
+    ap.add_argument("--n", type=int, default=n, help=n_help)
+    return ap
+
+
+def pyplot():
+    """``matplotlib.pyplot`` on the non-interactive Agg backend.
+
+    Returns
+    -------
+    module
+        ``matplotlib.pyplot``.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def save_figure(fig, path, dpi=120):
+    """Lay out ``fig``, write it to ``path`` (creating the folder) and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str
+        Output file.
+    dpi : int
+        Resolution.
+    """
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
+def write_results(out, data, t0):
+    """Write ``data`` as JSON next to the figure ``out`` and print what was written.
+
+    Parameters
+    ----------
+    out : str
+        PNG path of the figure; the JSON gets the same name with ``.json``.
+    data : dict
+        Results (``chiralgran.results.write_json`` converts arrays and numbers).
+    t0 : float
+        ``time.time()`` at the start of the script, for the wall time printed.
+    """
+    js = os.path.splitext(out)[0] + ".json"
+    write_json(data, js)
+    print(f"wrote {out} and {js} ({time.time() - t0:.0f} s)")
