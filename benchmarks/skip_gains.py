@@ -27,24 +27,11 @@ sys.path.insert(0, str(HERE))
 from throughput import VARIANTS  # noqa: E402
 
 CHILD = r'''
-import sys, numpy as np
+import sys
 sys.path.insert(0, {here!r})
-import chiralgran as cg
-from lammps_bench import lattice_dims
-from throughput import VARIANTS, SCENE, DT, AMP, PERIOD
-spec = VARIANTS[{variant!r}]
-nx, ny = lattice_dims({n})
-phi = np.pi / (np.sqrt(3) / 2 * 1.986 ** 2)
-atoms = cg.build.triangular_lattice(nx, ny, phi)
-atoms.calc = cg.ChiralGranular(**dict(SCENE, **spec.get("calc", {{}})), nthreads=1)
-dyn = cg.DrivenDynamics(atoms, DT, drive=cg.OscillatoryShear(AMP, PERIOD),
-                        scheme=spec.get("scheme", "verlet"))
-eng = dyn.engine
-if spec.get("stress"):
-    eng.want_stress = True
-    eng.accumulate = True
-eng.rebuild_every = spec.get("rebuild_every", 0)
-eng.run({steps})
+from throughput import make_dynamics
+atoms, dyn = make_dynamics({n}, 1, {variant!r})
+dyn.engine.run({steps})
 print("N", len(atoms))
 '''
 RUN_SYMBOL = "__pyx_pf_10chiralgran_7_engine_6Engine_*run"

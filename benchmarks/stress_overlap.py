@@ -7,6 +7,33 @@ blowing up (elastic energy and overlaps decrease).  Paper law, dt = 0.01, 5000 s
 """
 from _stress import PAPER, cg, finish, max_overlap, np, sys
 
+
+def release(atoms):
+    """Paper law on ``atoms``, released undriven for 5000 steps of dt = 0.01.
+
+    Parameters
+    ----------
+    atoms : ase.Atoms
+        The packing (overlaps up to 0.6 R allowed).
+
+    Returns
+    -------
+    dyn : chiralgran.DrivenDynamics
+        The dynamics after the run.
+    record : dict
+        Largest overlap (in units of the smaller radius) and elastic energy, before and
+        after.
+    """
+    atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
+    dyn = cg.DrivenDynamics(atoms, 0.01, initial_overlap=0.6)
+    e0 = atoms.get_potential_energy()
+    ov0 = max_overlap(dyn.engine)
+    dyn.run(5000)
+    e1 = atoms.get_potential_energy()
+    return dyn, dict(initial_max_overlap=ov0, final_max_overlap=max_overlap(dyn.engine),
+                     energy_start=e0, energy_end=e1)
+
+
 res, checks = {}, {}
 # (a) triangular lattice at spacing 1.7 (overlap 0.3 per contact), undriven, released
 a = 1.7
@@ -15,14 +42,7 @@ c = a / cg.build.lattice_spacing(0.9)
 rng = np.random.default_rng(3)
 pos = ref.positions[:, :2] * c + rng.normal(0, 0.02, (len(ref), 2))
 atoms = cg.build.discs(pos, 1.0, ref.cell.array[:2, :2] * c)
-atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
-dyn = cg.DrivenDynamics(atoms, 0.01, initial_overlap=0.6)
-e0 = atoms.get_potential_energy()
-ov0 = max_overlap(dyn.engine)
-dyn.run(5000)
-e1 = atoms.get_potential_energy()
-res["lattice"] = dict(initial_max_overlap=ov0, final_max_overlap=max_overlap(dyn.engine),
-                      energy_start=e0, energy_end=e1)
+dyn, res["lattice"] = release(atoms)
 checks["compressed lattice (0.3 R overlaps): finite, overlaps stay < 0.45 R"] = (
     np.isfinite(dyn.engine.vel).all() and max_overlap(dyn.engine) < 0.45)
 # (b) random bidisperse packing, overlaps up to 0.45 R (allowed up to initial_overlap)
@@ -39,15 +59,10 @@ for _ in range(20000):        # random sequential addition allowing overlaps <= 
     pos.append(p)
     r.append(q)
 atoms = cg.build.discs(np.array(pos), np.array(r), (L, L))
-atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
-dyn = cg.DrivenDynamics(atoms, 0.01, initial_overlap=0.6)
-e0 = atoms.get_potential_energy()
-ov0 = max_overlap(dyn.engine)
-dyn.run(5000)
-e1 = atoms.get_potential_energy()
-res["random"] = dict(n=len(atoms), initial_max_overlap=ov0,
-                     final_max_overlap=max_overlap(dyn.engine), energy_start=e0, energy_end=e1)
+dyn, rec = release(atoms)
+res["random"] = dict(n=len(atoms), **rec)
 checks["random packing (<= 0.45 R overlaps): finite, relaxes (energy halves, overlaps "
-       "shrink)"] = (np.isfinite(dyn.engine.vel).all() and e1 < 0.5 * e0
-                     and max_overlap(dyn.engine) < ov0)
+       "shrink)"] = (np.isfinite(dyn.engine.vel).all()
+                     and rec["energy_end"] < 0.5 * rec["energy_start"]
+                     and max_overlap(dyn.engine) < rec["initial_max_overlap"])
 sys.exit(finish("overlap", res, checks))

@@ -57,14 +57,29 @@ def steps_for(n, work=4e6):
     return int(max(50, min(4000, work / n)))
 
 
-# ----------------------------------------------------------------------------- children
-def _cg_child(n, steps, nthreads, variant):
-    os.environ["OMP_NUM_THREADS"] = str(nthreads)
+def make_dynamics(n, nthreads=1, variant="default"):
+    """The headline scene at about ``n`` discs, set up as scene variant ``variant``.
+
+    Parameters
+    ----------
+    n : int
+        Target number of discs (``lammps_bench.lattice_dims``).
+    nthreads : int
+        OpenMP threads of the calculator.
+    variant : str
+        Key of :data:`VARIANTS`.
+
+    Returns
+    -------
+    atoms : ase.Atoms
+        The lattice, with its ``ChiralGranular`` calculator.
+    dyn : chiralgran.DrivenDynamics
+        Oscillatory shear on it; the engine switches of the variant are set.
+    """
     import numpy as np
     import chiralgran as cg
     from lammps_bench import lattice_dims
 
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     spec = VARIANTS[variant]
     nx, ny = lattice_dims(n)
     phi = np.pi / (np.sqrt(3) / 2 * 1.986 ** 2)
@@ -77,6 +92,20 @@ def _cg_child(n, steps, nthreads, variant):
         eng.want_stress = True
         eng.accumulate = True
     eng.rebuild_every = spec.get("rebuild_every", 0)
+    return atoms, dyn
+
+
+# ----------------------------------------------------------------------------- children
+def _cg_child(n, steps, nthreads, variant):
+    os.environ["OMP_NUM_THREADS"] = str(nthreads)
+    # imported before the RSS baseline (dRSS = peak - RSS after the imports)
+    import numpy as np  # noqa: F401
+    import chiralgran as cg
+    import lammps_bench  # noqa: F401
+
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    atoms, dyn = make_dynamics(n, nthreads, variant)
+    eng = dyn.engine
     eng.run(100)                       # warm-up (one drive period)
     b0 = eng.nbuilds
     load = os.getloadavg()[0]
