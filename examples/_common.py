@@ -101,3 +101,23 @@ def write_results(out, data, t0):
     js = os.path.splitext(out)[0] + ".json"
     write_json(data, js)
     print(f"wrote {out} and {js} ({time.time() - t0:.0f} s)")
+
+
+def write_data(path, data, t0, lead=""):
+    """Write ``data`` (with its wall time ``wall_s``) as JSON to ``path`` and say so.
+
+    Parameters
+    ----------
+    path : str
+        JSON file (its folder is created).
+    data : dict
+        Results; ``data["wall_s"]`` is set to the seconds since ``t0``.
+    t0 : float
+        ``time.time()`` at the start of the script.
+    lead : str
+        Printed before "wrote" (e.g. a blank line).
+    """
+    data["wall_s"] = time.time() - t0
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    write_json(data, path)
+    print(f"{lead}wrote {path} ({data['wall_s']:.0f} s)")

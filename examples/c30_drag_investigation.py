@@ -32,8 +32,9 @@ from chiralgran.calculator import ChiralGranular
 from chiralgran.drives import OscillatoryShear
 from chiralgran.dynamics import DrivenDynamics
 from chiralgran.measure import ElasticTensor, clone_state, restore_state
-from chiralgran.results import write_json
 from chiralgran.strain import stress_components
+
+from _common import write_data
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "..", "docs", "figures", "c30_drag_investigation.json")
@@ -279,10 +280,7 @@ def main():
         print(f"  {frame}, zeta_r = {zr:g}: Omega {r['Omega']:+.3e}, Ko/G {r['Ko_over_G']:+.3f}, "
               f"G1 {r['G1']:.4f}, G2 {r['G2']:.4f}, A {r['A']:+.4f}, tau0 {r['tau0']:+.2e}")
     data["drag_long"] = long
-    data["wall_s"] = time.time() - t0
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    write_json(data, args.out)
-    print(f"\nwrote {args.out} ({data['wall_s']:.0f} s)")
+    write_data(args.out, data, t0, lead="\n")
 
 
 if __name__ == "__main__":

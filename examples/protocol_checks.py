@@ -22,7 +22,8 @@ import time
 import warnings
 
 from chiralgran.measure import ElasticTensor, lattice_scene
-from chiralgran.results import write_json
+
+from _common import write_data
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "..", "docs", "figures", "protocol_checks.json")
@@ -91,10 +92,7 @@ def main():
     for key, fn in (("A", block_a), ("B", block_b), ("C", block_c)):
         if args.only in (None, key):
             data[key] = fn()
-    data["wall_s"] = time.time() - t0
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    write_json(data, args.out)
-    print(f"wrote {args.out} ({data['wall_s']:.0f} s)")
+    write_data(args.out, data, t0)
 
 
 if __name__ == "__main__":

@@ -146,22 +146,19 @@ def test_boundary_shear_needs_open_y():
         cg.DrivenDynamics(lattice(), 0.01, drive=cg.BoundaryShear(0.01, 1.0))
 
 
-@pytest.mark.parametrize("kw", [dict(F=[[-1.0, 0.0], [0.0, 1.0]]),
-                                dict(F=[[1.0, 2.0], [1.0, 2.0]]),
-                                dict(mode=0, magnitude=-3.0)])
-def test_strain_step_inverting_box(kw):
-    dyn = cg.DrivenDynamics(lattice(), 0.01)
-    before = dyn.atoms.cell.array.copy()
-    with pytest.raises(ValueError, match="would invert or collapse the box.*smaller step"):
-        dyn.apply_strain(**kw)
-    assert np.array_equal(dyn.atoms.cell.array, before)
+INVERTS = "would invert or collapse the box.*smaller step"
+NOT_FINITE = "contains NaN or inf: pass a finite"
 
 
-@pytest.mark.parametrize("kw", [dict(F=[[np.nan, 0], [0, 1]]), dict(mode=3, magnitude=np.inf)])
-def test_strain_step_not_finite(kw):
+@pytest.mark.parametrize("kw, msg", [(dict(F=[[-1.0, 0.0], [0.0, 1.0]]), INVERTS),
+                                     (dict(F=[[1.0, 2.0], [1.0, 2.0]]), INVERTS),
+                                     (dict(mode=0, magnitude=-3.0), INVERTS),
+                                     (dict(F=[[np.nan, 0], [0, 1]]), NOT_FINITE),
+                                     (dict(mode=3, magnitude=np.inf), NOT_FINITE)])
+def test_bad_strain_step_leaves_the_box(kw, msg):
     dyn = cg.DrivenDynamics(lattice(), 0.01)
     before = dyn.atoms.cell.array.copy()
-    with pytest.raises(ValueError, match="contains NaN or inf: pass a finite"):
+    with pytest.raises(ValueError, match=msg):
         dyn.apply_strain(**kw)
     assert np.array_equal(dyn.atoms.cell.array, before)
 
