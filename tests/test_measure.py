@@ -205,6 +205,21 @@ def test_cli_moduli_json(tmp_path, capsys):
     assert (tmp_path / "moduli.json").exists() and (tmp_path / "stress_strain.png").exists()
 
 
+@pytest.mark.parametrize("frame", ["flow", "lab"])
+def test_cli_moduli_rotational_drag(frame, tmp_path, capsys):
+    """--zeta-r and --rotational-drag reach the calculator and the JSON; with drag the
+    torque-density prestress is the (negative) drag torque N zeta_r Omega / (2 area)."""
+    rc = main(["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "30", "--relax", "2",
+               "--average", "4", "--nsteps", "2", "--modes", "0", "--zeta-r", "5",
+               "--rotational-drag", frame, "--json", "--quiet", "--out", str(tmp_path)])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["parameters"]["rotational_drag"] == frame and d["parameters"]["zeta_r"] == 5.0
+    assert d["Omega"] < 0
+    tau0 = d["prestress"][1]
+    assert tau0 == pytest.approx(5.0 * d["Omega"] / (2 * np.pi / 0.92), rel=1e-3)
+
+
 def test_cli_demo(capsys):
     assert main(["demo", "--nx", "4", "--ny", "4", "--equilibrate", "20", "--average", "10",
                  "--quiet"]) == 0
