@@ -52,7 +52,11 @@ def test_h5md_layout_and_roundtrip(tmp_path):
         assert f["particles/all/radius"].shape == (36,)
         assert list(f["particles/all/angle/step"][:]) == list(range(0, 201, 20))
         assert f["observables/stress/value"].shape == (11, 2, 2)
-        assert json.loads(f["parameters"].attrs["chiralgran"])["drive"]["type"] == "oscillatory"
+        par = json.loads(f["parameters"].attrs["chiralgran"])
+        assert par["drive"]["type"] == "oscillatory"
+        # every calculator parameter, the string-valued frame of the drag included
+        assert par["calculator"] == dict(dyn.calc.parameters)
+        assert par["calculator"]["rotational_drag"] == "flow"
     frames = read_h5md(path)
     assert len(frames) == 11
     last = frames[-1]
