@@ -307,7 +307,7 @@ def add_subparsers(subparsers):
                                                           for k, v in QUANTITIES.items()))
     p.add_argument("-o", "--output", help="PNG file (default FILE stem + .png)")
     p.add_argument("--gif", help="write an animated GIF (pillow)")
-    p.add_argument("--mp4", help="write an MP4 (needs ffmpeg)")
+    p.add_argument("--mp4", help="write an MP4 (needs ffmpeg: pip install 'chiralgran[video]')")
     p.add_argument("--frames", help="frame slice for animations, e.g. ::10")
     p.add_argument("--fps", type=int, default=10)
     p.add_argument("-q", "--quiet", action="store_true")

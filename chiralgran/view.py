@@ -168,7 +168,18 @@ def save_png(frames, out, frame=-1, color="spin", dpi=150, **kw):
 
 
 def _ffmpeg_available():
+    """True when matplotlib can find ffmpeg: on the PATH, or the binary that the optional
+    ``imageio-ffmpeg`` package ships (``pip install "chiralgran[video]"``)."""
+    import matplotlib
     from matplotlib import animation
+    if animation.writers.is_available("ffmpeg"):
+        return True
+    try:
+        import imageio_ffmpeg
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+    except (ImportError, RuntimeError):
+        return False
+    matplotlib.rcParams["animation.ffmpeg_path"] = exe
     return animation.writers.is_available("ffmpeg")
 
 
@@ -184,8 +195,9 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
     out = os.fspath(out)
     if out.lower().endswith(".mp4"):
         if not _ffmpeg_available():
-            raise RuntimeError("writing MP4 needs ffmpeg on the PATH (e.g. apt install ffmpeg "
-                               "or conda install ffmpeg); or write a .gif instead")
+            raise RuntimeError("writing MP4 needs ffmpeg: pip install 'chiralgran[video]' "
+                               "(imageio-ffmpeg), or put ffmpeg on the PATH (apt install "
+                               "ffmpeg); or write a .gif instead")
         writer = animation.FFMpegWriter(fps=fps)
     elif out.lower().endswith(".gif"):
         writer = animation.PillowWriter(fps=fps)

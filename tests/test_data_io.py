@@ -167,6 +167,24 @@ def test_view_png_and_gif(tmp_path):
     assert Image.open(tmp_path / "a.gif").n_frames == len(frames)
 
 
+def test_view_mp4(tmp_path):
+    """MP4 through ffmpeg: the imageio-ffmpeg binary of the test extras when ffmpeg is not
+    on the PATH; the file decodes to one video frame per trajectory frame."""
+    imageio_ffmpeg = pytest.importorskip(
+        "imageio_ffmpeg", reason="MP4 needs the test extras: pip install -e '.[test]'")
+    from chiralgran.view import save_animation
+    dyn = make()
+    w = H5MDWriter(tmp_path / "v.h5", dyn.atoms, dyn=dyn)
+    dyn.attach(w, interval=20)
+    dyn.run(80)
+    w.close()
+    frames = read_h5md(tmp_path / "v.h5")
+    save_animation(frames, tmp_path / "a.mp4", color="spin", fps=5)
+    nframes, secs = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "a.mp4"))
+    assert nframes == len(frames) == 5
+    assert secs == pytest.approx(len(frames) / 5, rel=0.05)
+
+
 # ---------------------------------------------------------------------- scenes + CLI
 SCENE = """
 [lattice]
