@@ -9,12 +9,14 @@ kt = 10, phi = 0.92, gamma_d = 1e-3, T_d = 1) and prints what stays and what mov
      0.0025 (is the torque-density prestress converged in the time step?  "Drag");
   C. the locked state at eps = 0.1: step 1e-7 / 1e-6, relax 20 / 200, average 20 / 100,
      equilibrate 200 / 1000 periods (is its Ko a protocol artefact?  "Open discrepancies",
-     item 7), with eps = 0 for comparison.
+     item 7), with eps = 0 for comparison;
+  D. the drive phase at which each step is applied: 0, 1/8, 1/4, 1/2, 3/4 of a period
+     (does C30 depend on it?  "C30 (protocol) against one change at a time").
 
-Prints one line per run; writes docs/figures/protocol_checks.json.  About 2 min on one
+Prints one line per run; writes docs/figures/protocol_checks.json.  About 40 s on one
 core:
 
-    nice python examples/protocol_checks.py [--only A|B|C]
+    nice python examples/protocol_checks.py [--only A|B|C|D]
 """
 import argparse
 import os
@@ -29,12 +31,36 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "..", "docs", "figures", "protocol_checks.json")
 
 
-def run(modes, scene=None, **protocol):
-    """ElasticTensor on the 4x4 default scene; ``scene`` overrides lattice_scene options."""
+class PhaseShiftedSteps(ElasticTensor):
+    """The protocol with each step applied at drive phase ``phase`` (fraction of a period):
+    run phase * T, step, run the rest of the period, then relax and average as usual.  The
+    extra period per level shifts the strained run by whole periods against the baseline,
+    which does not matter in a periodic state."""
+
+    phase = 0.0
+
+    def _apply_step(self, dyn, mode, magnitude):
+        nsp = int(round(self.period / self.dt))
+        k = int(round(self.phase * nsp))
+        if k:
+            dyn.run(k)
+        F = dyn.apply_strain(mode, magnitude)
+        if nsp - k:
+            dyn.run(nsp - k)
+        return F
+
+
+def run(modes, scene=None, phase=None, **protocol):
+    """ElasticTensor on the 4x4 default scene; ``scene`` overrides lattice_scene options,
+    ``phase`` applies the steps at that drive phase (:class:`PhaseShiftedSteps`)."""
     p = dict(amplitude=1e-3, period=1.0, dt=0.01, step=1e-6, nsteps=4, relax=10, average=10,
              equilibrate=100)
     p.update(protocol)
-    et = ElasticTensor(modes=modes, **p)
+    if phase is None:
+        et = ElasticTensor(modes=modes, **p)
+    else:
+        et = PhaseShiftedSteps(modes=modes, **p)
+        et.phase = phase
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         et.compute(lattice_scene(4, 4, **dict(dict(eps=0.6, kt=10.0), **(scene or {}))))
@@ -82,14 +108,26 @@ def block_c():
     return out
 
 
+def block_d():
+    out = []
+    for phase in (0.0, 0.125, 0.25, 0.5, 0.75):
+        r = run((0, 2, 3), phase=phase)
+        r["phase"] = phase
+        out.append(r)
+        print(f"D phase={phase}: G1={r['G1']:.4f} G2={r['G2']:.4f} "
+              f"Ko/G={r['Ko_over_G']:+.4f} C30={r['C'][3, 0]:+.4f} C20={r['C'][2, 0]:+.4f} "
+              f"A={r['A']:+.1e} linear={r['linear']}", flush=True)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("A", "B", "C"), help="run one block")
+    ap.add_argument("--only", choices=("A", "B", "C", "D"), help="run one block")
     ap.add_argument("--out", default=OUT, help="JSON path")
     args = ap.parse_args()
     t0 = time.time()
     data = {}
-    for key, fn in (("A", block_a), ("B", block_b), ("C", block_c)):
+    for key, fn in (("A", block_a), ("B", block_b), ("C", block_c), ("D", block_d)):
         if args.only in (None, key):
             data[key] = fn()
     write_data(args.out, data, t0)
