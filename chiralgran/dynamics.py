@@ -195,10 +195,14 @@ class DrivenDynamics(MolecularDynamics):
         kt = p["kt"] if fric else 0.0
         zt = p["zeta_t"] if fric else 0.0
         m_min = float(eng.mass.min())
+        # rotational drag acts where rotation is integrated (friction or loads)
+        zr = p["zeta_r"] if (fric or eng.use_ext) else 0.0
+        mr2 = float((eng.mass * eng.radius ** 2).min())
         est = theory.critical_timestep(p["kn"], kt, m_min, float(eng.radius.min()),
-                                       zeta_n=p["zeta_n"], zeta_t=zt, zeta=p["zeta"])
+                                       zeta_n=p["zeta_n"], zeta_t=zt, zeta=p["zeta"],
+                                       zeta_r=zr, mr2_min=mr2, scheme=self.scheme)
         what = (f"kn={p['kn']:g}, kt={kt:g}, zeta_n={p['zeta_n']:g}, zeta_t={zt:g}, "
-                f"m_min={m_min:.3g}")
+                f"zeta={p['zeta']:g}, zeta_r={zr:g}, m_min={m_min:.3g}")
         if dt > theory.RAISE_FACTOR * est:
             raise ValueError(
                 f"timestep {dt:g} exceeds the stability estimate {est:.3g} by more than "

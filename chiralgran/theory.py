@@ -36,7 +36,7 @@ def contact_time(kn, zeta_n, m_eff):
 
 
 def critical_timestep(kn, kt, m_min, r_min, coordination=6, zeta_n=0.0, zeta_t=0.0,
-                      zeta=0.0):
+                      zeta=0.0, zeta_r=0.0, mr2_min=None, scheme="verlet"):
     """Lower bound on the velocity-Verlet stability limit (Gershgorin, with damping).
 
     The largest contact-network frequency obeys
@@ -50,11 +50,32 @@ def critical_timestep(kn, kt, m_min, r_min, coordination=6, zeta_n=0.0, zeta_t=0
     benchmarks/stability_limit.py, kt/kn = 10..100): 0.99-1.09 x this for a binary
     contact with ``coordination=1`` (where the Gershgorin bound is exact), 1.24-1.61 x
     this for a dense triangular lattice with ``coordination=6``.
-    Without damping (zeta_n = zeta_t = zeta = 0) this is the undamped bound 2/omega_max.
+    Without damping (zeta_n = zeta_t = zeta = zeta_r = 0) this is the undamped bound
+    2/omega_max.
+
+    The substrate drags act on different degrees of freedom, so the larger of the two
+    rates enters: zeta / m_min on translation and zeta_r / I_min = 2 zeta_r / (m R^2)_min
+    on rotation (``mr2_min``, default m_min r_min^2).  For a strong drag xi >> 1 and the
+    bound tends to 2 / gamma, the explicit-drag limit of ``scheme="verlet"`` (drag at the
+    half-step velocity).  ``scheme="verlet-predicted"`` evaluates the drag at the
+    predicted velocity v + (dt/2) a, which halves that limit: for a damped oscillator its
+    exact limit is the formula above with xi -> 2 xi (checked to 0.2 % for
+    gamma / omega = 0.1 ... 50), so the drag rate is counted twice for it.  The contact
+    dashpots keep the factor 1, which the measured limits of dense packings support
+    (docs/performance.md, section 4).  A 4x4 lattice at dt = 0.01 with zeta_r = 1000
+    (3.2 x beyond the estimate) blows up, with zeta_r = 300 (1.0 x) it runs, and with
+    verlet-predicted zeta_r = 300 (2 x) is refused (``tests/test_stability.py``).
     """
     w2 = 2.0 * coordination * (kn + 3.0 * kt) / m_min
     w = np.sqrt(w2)
-    gamma = (2.0 * coordination * (zeta_n + 3.0 * zeta_t) + zeta) / m_min
+    if mr2_min is None:
+        mr2_min = m_min * r_min * r_min
+    if scheme not in ("verlet", "verlet-predicted"):
+        raise ValueError(f"scheme must be 'verlet' or 'verlet-predicted', got {scheme!r}")
+    drag = max(zeta / m_min, 2.0 * zeta_r / mr2_min if zeta_r else 0.0)
+    if scheme == "verlet-predicted":
+        drag *= 2.0
+    gamma = 2.0 * coordination * (zeta_n + 3.0 * zeta_t) / m_min + drag
     xi = gamma / (2.0 * w)
     return float(2.0 / w * (np.sqrt(1.0 + xi * xi) - xi))
 

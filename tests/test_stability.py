@@ -158,3 +158,66 @@ def test_critical_timestep_reduces_to_undamped_bound():
         2.0 / np.sqrt(12 * 31 / np.pi))
     assert theory.critical_timestep(1.0, 10.0, np.pi, 1.0, zeta_n=1.0, zeta_t=0.5) < \
         theory.critical_timestep(1.0, 10.0, np.pi, 1.0)
+
+
+@pytest.mark.parametrize("scheme", ["verlet", "verlet-predicted"])
+def test_rotational_drag_enters_the_timestep_check(scheme):
+    """A strong rotational drag is integrated explicitly, stable for dt < ~2 I / zeta_r.
+    The estimate includes it: zeta_r = 1000 at dt = 0.01 (3.2 x the estimate) is refused,
+    and without the check it really blows up; zeta_r = 300 (1.0 x) only warns and runs."""
+    drive = cg.OscillatoryShear(1e-3, 1.0)
+    bad = dict(kt=10.0, nx=4, ny=4, noise=1e-4, eps=0.6, zeta_r=1000.0)
+    with pytest.raises(ValueError, match=r"exceeds the stability estimate .*zeta_r=1000"):
+        cg.DrivenDynamics(_lattice(**bad), 0.01, drive=drive, scheme=scheme)
+    dyn = cg.DrivenDynamics(_lattice(**bad), 0.01, drive=drive, scheme=scheme,
+                            check_timestep=False)
+    with pytest.raises(SimulationError, match="non-finite"):
+        dyn.run(3000)
+    mid = dict(bad, zeta_r=300.0)
+    if scheme == "verlet":
+        with pytest.warns(cg.TimestepWarning, match="above half the stability estimate"):
+            dyn = cg.DrivenDynamics(_lattice(**mid), 0.01, drive=drive, scheme=scheme)
+        dyn.run(3000)
+        assert np.isfinite(dyn.engine.omega).all() and np.abs(dyn.engine.omega).max() < 0.1
+    else:
+        # the predicted drag velocity halves the explicit-drag limit (theory docstring):
+        # 2 x the estimate, refused, and it does blow up
+        with pytest.raises(ValueError, match=r"exceeds the stability estimate"):
+            cg.DrivenDynamics(_lattice(**mid), 0.01, drive=drive, scheme=scheme)
+        dyn = cg.DrivenDynamics(_lattice(**mid), 0.01, drive=drive, scheme=scheme,
+                                check_timestep=False)
+        with pytest.raises(SimulationError, match="non-finite"):
+            dyn.run(3000)
+    # the SM's drag scene (zeta = zeta_r = 100, dt = 0.01) is well inside the estimate
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", cg.TimestepWarning)
+        cg.DrivenDynamics(_lattice(**dict(bad, zeta=100.0, zeta_r=100.0)), 0.01, drive=drive)
+
+
+@pytest.mark.parametrize("scheme, k", [("verlet", 1.0), ("verlet-predicted", 2.0)])
+@pytest.mark.parametrize("gamma", [0.1, 1.0, 10.0, 50.0])
+def test_damped_oscillator_limit_of_each_scheme(scheme, k, gamma):
+    """The closed form behind critical_timestep: the damped oscillator x'' = -w^2 x -
+    gamma x', integrated as the engine does (the damping at the half-step velocity, or at
+    the predicted one v + (dt/2) a), is stable exactly below (2/w)(sqrt(1 + xi^2) - xi)
+    with xi = k gamma / (2 w), k = 1 (verlet) and 2 (verlet-predicted); and
+    critical_timestep gives that limit for one spring (z = 1, 2 kn / m = w^2) with a
+    substrate drag gamma."""
+    w = 1.0
+
+    def grows(dt):
+        x, v = 1.0, 0.0
+        f = -w * w * x - gamma * v
+        for _ in range(3000):
+            u = v + 0.5 * dt * f
+            x = x + dt * u
+            f = -w * w * x - gamma * (u + 0.5 * dt * f if k == 2.0 else u)
+            v = u + 0.5 * dt * f
+        return abs(x) + abs(v) > 10.0
+
+    xi = k * gamma / (2 * w)
+    lim = 2 / w * (np.sqrt(1 + xi * xi) - xi)
+    assert not grows(0.99 * lim) and grows(1.01 * lim)
+    est = theory.critical_timestep(0.5, 0.0, 1.0, 1.0, coordination=1, zeta=gamma,
+                                   scheme=scheme)
+    assert est == pytest.approx(lim, rel=1e-12)
