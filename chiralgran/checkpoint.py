@@ -24,8 +24,12 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "Checkpointer", "save_
            "load_checkpoint", "load_dynamics", "drive_to_dict", "drive_from_dict"]
 
 FORMAT = "chiralgran-checkpoint"
-#: (major, minor): files with another major version are refused
-FORMAT_VERSION = (1, 0)
+#: (major, minor) written.  2.0 added the frame of the rotational drag
+#: (``rotational_drag`` / ``rdrag_flow``); a 1.x reader would silently resume such a file in
+#: the lab frame, so the major version changed and 1.x readers refuse it.
+FORMAT_VERSION = (2, 0)
+#: major versions this chiralgran reads (1.x files resume in the lab frame, their only one)
+READABLE_MAJORS = (1, 2)
 
 
 class CheckpointError(ValueError):
@@ -173,12 +177,13 @@ def _check_version(meta, path):
         raise CheckpointError(f"{path} is not a chiralgran checkpoint (format "
                               f"{meta.get('format')!r})")
     ver = tuple(meta.get("format_version", (0, 0)))
-    if not ver or ver[0] != FORMAT_VERSION[0]:
+    if not ver or ver[0] not in READABLE_MAJORS:
+        readable = " and ".join(f"{m}.x" for m in READABLE_MAJORS)
         raise CheckpointError(
             f"{path} has checkpoint format version {'.'.join(map(str, ver))} (written by "
             f"chiralgran {meta.get('chiralgran_version', '?')}), but this chiralgran "
-            f"{__version__} reads format {FORMAT_VERSION[0]}.x; resume it with the "
-            f"chiralgran version that wrote it, or restart the run from its scene file")
+            f"{__version__} reads formats {readable}; resume it with the chiralgran "
+            f"version that wrote it, or restart the run from its scene file")
 
 
 def load_checkpoint(path):

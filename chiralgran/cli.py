@@ -132,7 +132,10 @@ def cmd_moduli(args):
     for name, r in (("chiral", chiral), ("passive", passive)):
         if r is None:
             continue
-        print(f"== {name}: eps={r.parameters['eps']:g}, N={r.n_particles}, "
+        par = r.parameters
+        drag = (f", zeta={par['zeta']:g}, zeta_r={par['zeta_r']:g} "
+                f"({par['rotational_drag']} frame)" if par["zeta"] or par["zeta_r"] else "")
+        print(f"== {name}: eps={par['eps']:g}{drag}, N={r.n_particles}, "
               f"{r.wall_time:.1f} s")
         print(r.summary())
     for x in caught:

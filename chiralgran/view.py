@@ -167,20 +167,21 @@ def save_png(frames, out, frame=-1, color="spin", dpi=150, **kw):
     return out
 
 
-def _ffmpeg_available():
-    """True when matplotlib can find ffmpeg: on the PATH, or the binary that the optional
-    ``imageio-ffmpeg`` package ships (``pip install "chiralgran[video]"``)."""
+def _ffmpeg_exe():
+    """Path of an ffmpeg binary: the one matplotlib finds (``animation.ffmpeg_path``,
+    default the PATH), else the one the optional ``imageio-ffmpeg`` package ships
+    (``pip install "chiralgran[video]"``); None if there is neither."""
+    import shutil
+
     import matplotlib
-    from matplotlib import animation
-    if animation.writers.is_available("ffmpeg"):
-        return True
+    exe = shutil.which(matplotlib.rcParams["animation.ffmpeg_path"])
+    if exe:
+        return exe
     try:
         import imageio_ffmpeg
-        exe = imageio_ffmpeg.get_ffmpeg_exe()
+        return imageio_ffmpeg.get_ffmpeg_exe()
     except (ImportError, RuntimeError):
-        return False
-    matplotlib.rcParams["animation.ffmpeg_path"] = exe
-    return animation.writers.is_available("ffmpeg")
+        return None
 
 
 def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
@@ -193,11 +194,14 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
     if not frames:
         raise ValueError("no frames to animate")
     out = os.fspath(out)
+    rc = {}
     if out.lower().endswith(".mp4"):
-        if not _ffmpeg_available():
+        exe = _ffmpeg_exe()
+        if exe is None:
             raise RuntimeError("writing MP4 needs ffmpeg: pip install 'chiralgran[video]' "
                                "(imageio-ffmpeg), or put ffmpeg on the PATH (apt install "
                                "ffmpeg); or write a .gif instead")
+        rc["animation.ffmpeg_path"] = exe      # for this call only
         writer = animation.FFMpegWriter(fps=fps)
     elif out.lower().endswith(".gif"):
         writer = animation.PillowWriter(fps=fps)
@@ -226,6 +230,7 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
         return ax.collections
 
     anim = animation.FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    anim.save(out, writer=writer, dpi=dpi)
+    with matplotlib.rc_context(rc):
+        anim.save(out, writer=writer, dpi=dpi)
     plt.close(fig)
     return out

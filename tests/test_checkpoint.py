@@ -211,8 +211,9 @@ def test_corrupted_checkpoint(ckpt):
 
 def test_incompatible_format_version(ckpt):
     _rewrite_meta(ckpt, format_version=[FORMAT_VERSION[0] + 1, 0])
-    with pytest.raises(CheckpointError, match=r"format version 2\.0.*chiralgran version that "
-                                              r"wrote it"):
+    with pytest.raises(CheckpointError, match=r"format version 3\.0.*reads formats 1\.x and "
+                                              r"2\.x; resume it with the chiralgran version "
+                                              r"that wrote it"):
         cg.DrivenDynamics.from_checkpoint(ckpt)
 
 
@@ -275,7 +276,9 @@ def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path)
     with np.load(tmp_path / "lab.ckpt") as z:
         data = {k: z[k] for k in z.files}
     meta = json.loads(bytes(data["meta"]).decode())
+    assert meta["format_version"] == [2, 0]
     del meta["calculator"]["rotational_drag"]
+    meta["format_version"] = [1, 0]
     data["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     del data["state.rdrag_flow"]
     old = tmp_path / "old.ckpt"

@@ -169,10 +169,14 @@ def test_view_png_and_gif(tmp_path):
 
 def test_view_mp4(tmp_path):
     """MP4 through ffmpeg: the imageio-ffmpeg binary of the test extras when ffmpeg is not
-    on the PATH; the file decodes to one video frame per trajectory frame."""
+    on the PATH; the file decodes to one video frame per trajectory frame, and the global
+    matplotlib settings are left alone."""
+    import matplotlib
     imageio_ffmpeg = pytest.importorskip(
-        "imageio_ffmpeg", reason="MP4 needs the test extras: pip install -e '.[test]'")
+        "imageio_ffmpeg", reason="the MP4 check decodes with imageio-ffmpeg, a test extra: "
+                                 "pip install -e '.[test]'")
     from chiralgran.view import save_animation
+    before = matplotlib.rcParams["animation.ffmpeg_path"]
     dyn = make()
     w = H5MDWriter(tmp_path / "v.h5", dyn.atoms, dyn=dyn)
     dyn.attach(w, interval=20)
@@ -183,6 +187,7 @@ def test_view_mp4(tmp_path):
     nframes, secs = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "a.mp4"))
     assert nframes == len(frames) == 5
     assert secs == pytest.approx(len(frames) / 5, rel=0.05)
+    assert matplotlib.rcParams["animation.ffmpeg_path"] == before
 
 
 # ---------------------------------------------------------------------- scenes + CLI

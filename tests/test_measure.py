@@ -205,19 +205,26 @@ def test_cli_moduli_json(tmp_path, capsys):
     assert (tmp_path / "moduli.json").exists() and (tmp_path / "stress_strain.png").exists()
 
 
-@pytest.mark.parametrize("frame", ["flow", "lab"])
-def test_cli_moduli_rotational_drag(frame, tmp_path, capsys):
-    """--zeta-r and --rotational-drag reach the calculator and the JSON; with drag the
-    torque-density prestress is the (negative) drag torque N zeta_r Omega / (2 area)."""
-    rc = main(["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "30", "--relax", "2",
-               "--average", "4", "--nsteps", "2", "--modes", "0", "--zeta-r", "5",
-               "--rotational-drag", frame, "--json", "--quiet", "--out", str(tmp_path)])
-    assert rc == 0
-    d = json.loads(capsys.readouterr().out)
-    assert d["parameters"]["rotational_drag"] == frame and d["parameters"]["zeta_r"] == 5.0
-    assert d["Omega"] < 0
-    tau0 = d["prestress"][1]
-    assert tau0 == pytest.approx(5.0 * d["Omega"] / (2 * np.pi / 0.92), rel=1e-3)
+def test_cli_moduli_rotational_drag(tmp_path, capsys):
+    """--zeta-r and --rotational-drag reach the calculator, the JSON and the summary; the
+    frame changes the dynamics (the spin differs), and in both frames the torque-density
+    prestress is the (negative) drag torque N zeta_r Omega / (2 area)."""
+    out = {}
+    for frame in ("flow", "lab"):
+        args = ["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "30", "--relax", "2",
+                "--average", "4", "--nsteps", "2", "--modes", "0", "--zeta-r", "5",
+                "--rotational-drag", frame, "--no-passive", "--quiet", "--out", str(tmp_path)]
+        assert main(args + ["--json"]) == 0
+        d = json.loads(capsys.readouterr().out)
+        assert d["parameters"]["rotational_drag"] == frame
+        assert d["parameters"]["zeta_r"] == 5.0
+        assert d["Omega"] < 0
+        assert d["prestress"][1] == pytest.approx(5.0 * d["Omega"] / (2 * np.pi / 0.92),
+                                                  rel=1e-3)
+        out[frame] = d["Omega"]
+        assert main(args) == 0
+        assert f"zeta_r=5 ({frame} frame)" in capsys.readouterr().out
+    assert abs(out["flow"] - out["lab"]) > 0.05 * abs(out["lab"])
 
 
 def test_cli_demo(capsys):
@@ -302,9 +309,10 @@ def test_drag_leaves_Ko_unchanged():
 @pytest.mark.validate
 def test_lab_frame_drag_collapses_Ko():
     """The literal lab-frame drag -zeta_r theta_dot at zeta_r = 100 is a different model:
-    it resists the oscillating rotation that the drive imposes, the 60-degree bonds slide
-    in the rough sense and Ko/G collapses to ~0.06 with G1 != G2 (docs/validation.md,
-    "Drag: the frame of the rotational drag").  Pins that documented difference."""
+    it resists the oscillating rotation that the drive imposes, and Ko/G collapses to ~0.06
+    with G1 != G2 (the 60-degree bonds then slide in the rough sense, measured in
+    examples/c30_drag_investigation.py; docs/validation.md, "Drag: the frame of the
+    rotational drag").  Pins that documented difference."""
     et = _drag_tensor("lab", modes=(2, 3))
     assert et.spinning
     assert et.Ko_over_G < 0.15
