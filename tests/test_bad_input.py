@@ -212,7 +212,7 @@ def test_bad_checkpoints(tmp_path):
     meta["format_version"] = [0, 3]
     data["meta"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
     np.savez(tmp_path / "v.npz", **data)
-    with pytest.raises(CheckpointError, match=r"format version 0\.3.*reads format 1\.x"):
+    with pytest.raises(CheckpointError, match=r"format version 0\.3.*reads formats 1\.x and 2\.x"):
         cg.DrivenDynamics.from_checkpoint(tmp_path / "v.npz")
 
 
