@@ -256,10 +256,14 @@ class DrivenDynamics(MolecularDynamics):
         self._snapshot = self._state_key()
 
     def _state_key(self):
+        """What the user may change between runs: the atoms and the calculator parameters
+        (a ``calc.set(...)`` must not leave the forces of the old parameters for the first
+        half kick)."""
         a = self.atoms
         return (a.positions.copy(), a.get_momenta().copy(), a.arrays["angles"].copy(),
                 a.arrays["angular_velocities"].copy(), a.arrays["radii"].copy(),
-                a.get_masses().copy(), a.cell.array.copy())
+                a.get_masses().copy(), a.cell.array.copy(),
+                repr(sorted(self.calc.parameters.items())))
 
     def _push_if_changed(self):
         """atoms -> engine when the user (or an observer) changed the atoms."""

@@ -407,3 +407,25 @@ def test_rotational_drag_frame_free_disc_in_shear_flow(frame, spin):
     dyn.run(int(round(20 * inertia / zeta_r / 0.01)))   # 20 relaxation times
     w = atoms.arrays["angular_velocities"][0]
     np.testing.assert_allclose(w, spin * rate, atol=1e-8 * rate)
+
+
+def test_calc_set_between_runs_recomputes_the_forces():
+    """Changing a parameter between two runs takes effect from the first half kick: the
+    next step uses F_n of the new parameters (here kn, frictionless so that a fresh
+    calculator on a copy gives F_n exactly), v_{n+1} = v_n + dt/2 (F_n + F_{n+1}) / m."""
+    rng = np.random.default_rng(3)
+    atoms = cg.build.triangular_lattice(6, 6, 0.95)
+    atoms.positions[:, :2] += rng.normal(0, 0.02, (len(atoms), 2))
+    atoms.calc = cg.ChiralGranular(kn=1.0, mu=0.0, zeta_n=0.3)
+    dyn = cg.DrivenDynamics(atoms, 0.01)
+    dyn.run(30)
+    atoms.calc.set(kn=2.5)
+    probe = atoms.copy()
+    probe.calc = cg.ChiralGranular(kn=2.5, mu=0.0, zeta_n=0.3)
+    f_new = probe.get_forces()[:, :2]
+    assert np.abs(f_new - dyn.engine.forces).max() > 1e-3     # the parameters matter
+    v0 = dyn.engine.vel.copy()
+    dyn.run(1)
+    eng = dyn.engine
+    expect = v0 + 0.5 * 0.01 * (f_new + eng.forces) / eng.mass[:, None]
+    np.testing.assert_allclose(eng.vel, expect, rtol=0, atol=1e-14)
