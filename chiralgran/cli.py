@@ -19,7 +19,7 @@ __all__ = ["main", "build_parser", "DEFAULT_SCENE"]
 #: the documented default scene of ``chiralgran moduli`` (docs/validation.md)
 DEFAULT_SCENE = dict(eps=0.6, mu=1.0, kn=1.0, kt=10.0, zeta_n=1.0, zeta_t=0.5, phi=0.92,
                      nx=8, ny=8, amplitude=1e-3, period=1.0, dt=0.01, step=1e-6, nsteps=4,
-                     relax=100, average=50, equilibrate=100, nblocks=5, passive_eps=0.0)
+                     relax=200, average=100, equilibrate=200, nblocks=5, passive_eps=0.0)
 
 
 def _scene_args(p, defaults=DEFAULT_SCENE):

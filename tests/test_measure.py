@@ -234,14 +234,37 @@ def test_cli_demo(capsys):
 
 
 # ---------------------------------------------------------------------- validations
-@pytest.fixture(scope="module")
-def default_scene():
-    """The default scene of docs/validation.md ("Default scene"): 16x16 lattice, eps = 0.6,
-    kt = 10, phi = 0.92, steps of 1e-6 x 4, relax 100 T, average 50 T (~15 s)."""
+def _default_tensor(eps):
+    """``chiralgran moduli``'s default scene and protocol (cli.DEFAULT_SCENE: 8x8,
+    kt = 10, phi = 0.92, steps of 1e-6 x 4, equilibrate 200 T, relax 200 T, average
+    100 T), with LinearityWarning as an error."""
+    from chiralgran.cli import DEFAULT_SCENE as S
     with warnings.catch_warnings():
         warnings.simplefilter("error", measure.LinearityWarning)
-        return ElasticTensor(step=1e-6, nsteps=4, relax=100, average=50,
-                             equilibrate=100).compute(lattice_scene(16, 16, eps=0.6, kt=10))
+        return ElasticTensor(step=S["step"], nsteps=S["nsteps"], relax=S["relax"],
+                             average=S["average"], equilibrate=S["equilibrate"],
+                             amplitude=S["amplitude"], period=S["period"], dt=S["dt"]
+                             ).compute(lattice_scene(S["nx"], S["ny"], phi=S["phi"], eps=eps,
+                                                     kt=S["kt"]))
+
+
+@pytest.fixture(scope="module")
+def default_scene():
+    """The default scene of docs/validation.md ("Default scene"), eps = 0.6 (~8 s)."""
+    return _default_tensor(0.6)
+
+
+@pytest.mark.validate
+def test_default_scene_passive_twin_is_linear():
+    """The passive twin (eps = 0) of the default scene: linear with the default protocol
+    (no LinearityWarning), no spin, Ko = 0 (measured 5.5e-7 +- 4.3e-7), and its shear
+    moduli G1 = 0.786, G2 = 0.486 (docs/validation.md, "Default scene")."""
+    et = _default_tensor(0.0)
+    m = et.moduli
+    assert et.linear and not et.spinning
+    assert abs(m["Ko"]) < 1e-4 * et.G and abs(m["Ke"]) < 1e-4 * et.G
+    assert m["G1"] == pytest.approx(0.786, rel=0.01)
+    assert m["G2"] == pytest.approx(0.486, rel=0.01)
 
 
 @pytest.mark.validate
