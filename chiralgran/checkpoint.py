@@ -37,6 +37,13 @@ class CheckpointError(ValueError):
 
 
 # ---------------------------------------------------------------------- drives, loads
+def calculator_to_dict(calc):
+    """JSON-able calculator parameters: numbers as floats, strings (``rotational_drag``)
+    as they are; other values are left out."""
+    return {k: (v if isinstance(v, str) else float(v))
+            for k, v in calc.parameters.items() if isinstance(v, (int, float, str))}
+
+
 def drive_to_dict(drive):
     """JSON-able description of a drive (type + parameters)."""
     from .drives import BoundaryShear, NoDrive, OscillatoryShear, SteadyShear
@@ -95,8 +102,7 @@ def _meta(dyn, extra):
         "format_version": list(FORMAT_VERSION),
         "chiralgran_version": __version__,
         "n": len(a),
-        "calculator": {k: (v if isinstance(v, str) else float(v))
-                       for k, v in dyn.calc.parameters.items()},
+        "calculator": calculator_to_dict(dyn.calc),
         "nthreads": int(dyn.calc.nthreads),
         "drive": drive_to_dict(dyn.drive),
         "loads": _loads_to_list(dyn.loads),

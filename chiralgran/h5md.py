@@ -267,9 +267,8 @@ class H5MDWriter:
         dyn = self.dyn
         calc = getattr(self.atoms, "calc", None)
         if calc is not None and hasattr(calc, "parameters"):
-            p["calculator"] = {k: (v if isinstance(v, str) else float(v))
-                               for k, v in calc.parameters.items()
-                               if isinstance(v, (int, float, str))}
+            from .checkpoint import calculator_to_dict
+            p["calculator"] = calculator_to_dict(calc)
         if dyn is not None:
             from .checkpoint import drive_to_dict
             try:
