@@ -167,19 +167,17 @@ def save_png(frames, out, frame=-1, color="spin", dpi=150, **kw):
     return out
 
 
-def _ffmpeg_exe():
-    """Path of an ffmpeg binary: the one matplotlib finds (``animation.ffmpeg_path``,
-    default the PATH), else the one the optional ``imageio-ffmpeg`` package ships
-    (``pip install "chiralgran[video]"``); None if there is neither."""
-    import shutil
-
-    import matplotlib
-    exe = shutil.which(matplotlib.rcParams["animation.ffmpeg_path"])
-    if exe:
-        return exe
+def _ffmpeg_rc():
+    """matplotlib settings under which it finds ffmpeg: none if it finds one already
+    (``animation.ffmpeg_path``, default the PATH), else the binary that the optional
+    ``imageio-ffmpeg`` package ships (``pip install "chiralgran[video]"``); None if there
+    is neither."""
+    from matplotlib import animation
+    if animation.writers.is_available("ffmpeg"):
+        return {}
     try:
         import imageio_ffmpeg
-        return imageio_ffmpeg.get_ffmpeg_exe()
+        return {"animation.ffmpeg_path": imageio_ffmpeg.get_ffmpeg_exe()}
     except (ImportError, RuntimeError):
         return None
 
@@ -196,12 +194,11 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
     out = os.fspath(out)
     rc = {}
     if out.lower().endswith(".mp4"):
-        exe = _ffmpeg_exe()
-        if exe is None:
+        rc = _ffmpeg_rc()                      # applied to this call only
+        if rc is None:
             raise RuntimeError("writing MP4 needs ffmpeg: pip install 'chiralgran[video]' "
                                "(imageio-ffmpeg), or put ffmpeg on the PATH (apt install "
                                "ffmpeg); or write a .gif instead")
-        rc["animation.ffmpeg_path"] = exe      # for this call only
         writer = animation.FFMpegWriter(fps=fps)
     elif out.lower().endswith(".gif"):
         writer = animation.PillowWriter(fps=fps)
