@@ -1,5 +1,4 @@
 """Bad input raises an exception whose message names the problem and the fix."""
-import inspect
 import json
 
 import numpy as np
@@ -184,10 +183,6 @@ def test_initial_overlap_check():
     assert 0 < check_overlaps(cg.build.triangular_lattice(6, 6, 0.95)) < 0.1
 
 
-_HOOKED = "initial_overlap" in inspect.signature(cg.DrivenDynamics.__init__).parameters
-
-
-@pytest.mark.skipif(not _HOOKED, reason="needs the initial_overlap hookup in dynamics.py")
 def test_dynamics_rejects_initial_overlap():
     a = two_discs(0.9)
     a.calc = cg.ChiralGranular()

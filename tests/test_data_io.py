@@ -146,14 +146,19 @@ def test_extxyz_roundtrip(tmp_path):
 
 
 # ---------------------------------------------------------------------- viewer
-def test_view_png_and_gif(tmp_path):
-    from chiralgran.view import quantity, save_animation, save_png
+def recorded_frames(tmp_path, steps, interval=20):
+    """Frames of a short run of :func:`make` written to and read back from H5MD."""
     dyn = make()
     w = H5MDWriter(tmp_path / "v.h5", dyn.atoms, dyn=dyn)
-    dyn.attach(w, interval=20)
-    dyn.run(60)
+    dyn.attach(w, interval=interval)
+    dyn.run(steps)
     w.close()
-    frames = read_h5md(tmp_path / "v.h5")
+    return read_h5md(tmp_path / "v.h5")
+
+
+def test_view_png_and_gif(tmp_path):
+    from chiralgran.view import quantity, save_animation, save_png
+    frames = recorded_frames(tmp_path, 60)
     d = quantity(frames[2], "dangle", frames[1])
     assert np.allclose(d, (frames[2].arrays["angles"] - frames[1].arrays["angles"]) / 1.0)
     assert np.allclose(quantity(frames[2], "force"),
@@ -177,12 +182,7 @@ def test_view_mp4(tmp_path):
                                  "pip install -e '.[test]'")
     from chiralgran.view import save_animation
     before = matplotlib.rcParams["animation.ffmpeg_path"]
-    dyn = make()
-    w = H5MDWriter(tmp_path / "v.h5", dyn.atoms, dyn=dyn)
-    dyn.attach(w, interval=20)
-    dyn.run(80)
-    w.close()
-    frames = read_h5md(tmp_path / "v.h5")
+    frames = recorded_frames(tmp_path, 80)
     save_animation(frames, tmp_path / "a.mp4", color="spin", fps=5)
     nframes, secs = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "a.mp4"))
     assert nframes == len(frames) == 5

@@ -160,19 +160,27 @@ def test_critical_timestep_reduces_to_undamped_bound():
         theory.critical_timestep(1.0, 10.0, np.pi, 1.0)
 
 
-@pytest.mark.parametrize("scheme", ["verlet", "verlet-predicted"])
-def test_rotational_drag_enters_the_timestep_check(scheme):
-    """A strong rotational drag is integrated explicitly, stable for dt < ~2 I / zeta_r.
-    The estimate includes it: zeta_r = 1000 at dt = 0.01 (3.2 x the estimate) is refused,
-    and without the check it really blows up; zeta_r = 300 (1.0 x) only warns and runs."""
-    drive = cg.OscillatoryShear(1e-3, 1.0)
-    bad = dict(kt=10.0, nx=4, ny=4, noise=1e-4, eps=0.6, zeta_r=1000.0)
-    with pytest.raises(ValueError, match=r"exceeds the stability estimate .*zeta_r=1000"):
-        cg.DrivenDynamics(_lattice(**bad), 0.01, drive=drive, scheme=scheme)
-    dyn = cg.DrivenDynamics(_lattice(**bad), 0.01, drive=drive, scheme=scheme,
+def _refused_and_blows_up(scene, scheme, drive, match):
+    """dt = 0.01 is refused by the timestep check, and without the check the run really
+    blows up."""
+    with pytest.raises(ValueError, match=match):
+        cg.DrivenDynamics(_lattice(**scene), 0.01, drive=drive, scheme=scheme)
+    dyn = cg.DrivenDynamics(_lattice(**scene), 0.01, drive=drive, scheme=scheme,
                             check_timestep=False)
     with pytest.raises(SimulationError, match="non-finite"):
         dyn.run(3000)
+
+
+@pytest.mark.parametrize("scheme", ["verlet", "verlet-predicted"])
+def test_rotational_drag_enters_the_timestep_check(scheme):
+    """A strong rotational drag is integrated explicitly, stable for dt < ~2 I / zeta_r
+    (verlet) or ~I / zeta_r (verlet-predicted).  The estimate includes it: zeta_r = 1000 at
+    dt = 0.01 (3.2 x the verlet estimate) is refused, and without the check it really
+    blows up; zeta_r = 300 (1.0 x) only warns and runs with verlet, and is refused (2 x)
+    and blows up with verlet-predicted."""
+    drive = cg.OscillatoryShear(1e-3, 1.0)
+    bad = dict(kt=10.0, nx=4, ny=4, noise=1e-4, eps=0.6, zeta_r=1000.0)
+    _refused_and_blows_up(bad, scheme, drive, r"exceeds the stability estimate .*zeta_r=1000")
     mid = dict(bad, zeta_r=300.0)
     if scheme == "verlet":
         with pytest.warns(cg.TimestepWarning, match="above half the stability estimate"):
@@ -180,14 +188,8 @@ def test_rotational_drag_enters_the_timestep_check(scheme):
         dyn.run(3000)
         assert np.isfinite(dyn.engine.omega).all() and np.abs(dyn.engine.omega).max() < 0.1
     else:
-        # the predicted drag velocity halves the explicit-drag limit (theory docstring):
-        # 2 x the estimate, refused, and it does blow up
-        with pytest.raises(ValueError, match=r"exceeds the stability estimate"):
-            cg.DrivenDynamics(_lattice(**mid), 0.01, drive=drive, scheme=scheme)
-        dyn = cg.DrivenDynamics(_lattice(**mid), 0.01, drive=drive, scheme=scheme,
-                                check_timestep=False)
-        with pytest.raises(SimulationError, match="non-finite"):
-            dyn.run(3000)
+        # the predicted drag velocity halves the explicit-drag limit (theory docstring)
+        _refused_and_blows_up(mid, scheme, drive, r"exceeds the stability estimate")
     # the SM's drag scene (zeta = zeta_r = 100, dt = 0.01) is well inside the estimate
     with warnings.catch_warnings():
         warnings.simplefilter("error", cg.TimestepWarning)
