@@ -13,6 +13,7 @@ import sys
 import time
 import warnings
 from . import cli_data
+from .validation import ROTATIONAL_DRAG_FRAMES
 
 __all__ = ["main", "build_parser", "DEFAULT_SCENE"]
 
@@ -33,7 +34,7 @@ def _scene_args(p, defaults=DEFAULT_SCENE):
     g.add_argument("--zeta-t", type=float, default=d["zeta_t"], help="tangential dashpot")
     g.add_argument("--zeta", type=float, default=0.0, help="translational substrate drag")
     g.add_argument("--zeta-r", type=float, default=0.0, help="rotational substrate drag")
-    g.add_argument("--rotational-drag", choices=("flow", "lab"), default="flow",
+    g.add_argument("--rotational-drag", choices=ROTATIONAL_DRAG_FRAMES, default="flow",
                    help="frame of the rotational drag: relative to the rotation of the "
                         "sheared medium (flow, default) or to the lab (docs/model.md)")
     g.add_argument("--phi", type=float, default=d["phi"], help="packing fraction")

@@ -10,6 +10,8 @@ from __future__ import annotations
 import difflib
 import os
 
+from .validation import ROTATIONAL_DRAG_FRAMES
+
 try:                                    # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:             # pragma: no cover - Python < 3.11
@@ -133,7 +135,7 @@ def parse_scene(data, base_dir="."):
             drv[k] = v
     out["drive"] = {k: v for k, v in drv.items() if k in allowed}
     frame = out["model"]["rotational_drag"]
-    if frame not in ("flow", "lab"):
+    if frame not in ROTATIONAL_DRAG_FRAMES:
         raise SceneError(f"scene.model.rotational_drag must be 'flow' (drag relative to the "
                          f"sheared medium) or 'lab', got {frame!r}")
     # simple ranges (the library checks the physics)

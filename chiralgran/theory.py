@@ -72,7 +72,7 @@ def critical_timestep(kn, kt, m_min, r_min, coordination=6, zeta_n=0.0, zeta_t=0
         mr2_min = m_min * r_min * r_min
     if scheme not in ("verlet", "verlet-predicted"):
         raise ValueError(f"scheme must be 'verlet' or 'verlet-predicted', got {scheme!r}")
-    drag = max(zeta / m_min, 2.0 * zeta_r / mr2_min if zeta_r else 0.0)
+    drag = max(zeta / m_min, 2.0 * zeta_r / mr2_min)
     if scheme == "verlet-predicted":
         drag *= 2.0
     gamma = 2.0 * coordination * (zeta_n + 3.0 * zeta_t) / m_min + drag
