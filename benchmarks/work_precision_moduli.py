@@ -66,7 +66,8 @@ def protocols():
 
 
 def run(p, step=1e-6, nsteps=4):
-    from chiralgran.measure import ElasticTensor, lattice_scene
+    from chiralgran.build import lattice_scene
+    from chiralgran.measure import ElasticTensor
     atoms = lattice_scene(p["n"], p["n"], phi=0.92, eps=0.6, kt=10.0, nthreads=1)
     et = ElasticTensor(amplitude=1e-3, period=1.0, dt=p["dt"], step=step, nsteps=nsteps,
                        relax=p["relax"], average=p["average"], equilibrate=p["equilibrate"],

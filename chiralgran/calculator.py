@@ -14,7 +14,8 @@ from ase.calculators.calculator import Calculator, all_changes
 
 from ._engine import Engine
 from .cell import Cell
-from .validation import check_atoms, check_positive, check_rotational_drag
+from .checks import check_atoms, check_positive, check_rotational_drag
+from .defaults import MODEL, disc_inertia
 
 __all__ = ["ChiralGranular", "default_threads"]
 
@@ -79,12 +80,13 @@ class ChiralGranular(Calculator):
 
     implemented_properties = ["energy", "free_energy", "forces", "stress", "torques",
                               "stress_full"]
-    default_parameters = dict(kn=1.0, kt=10.0, zeta_n=1.0, zeta_t=0.5, mu=1.0, eps=0.0,
-                              zeta=0.0, zeta_r=0.0, rotational_drag="flow", skin=0.3)
+    default_parameters = {k: v for k, v in MODEL.items() if k in (
+        "kn", "kt", "zeta_n", "zeta_t", "mu", "eps", "zeta", "zeta_r", "rotational_drag", "skin")}
 
-    def __init__(self, kn=1.0, kt=10.0, zeta_n=1.0, zeta_t=0.5, mu=1.0, eps=0.0,
-                 zeta=0.0, zeta_r=0.0, rotational_drag="flow", skin=0.3, nthreads=None,
-                 **kwargs):
+    def __init__(self, kn=MODEL["kn"], kt=MODEL["kt"], zeta_n=MODEL["zeta_n"],
+                 zeta_t=MODEL["zeta_t"], mu=MODEL["mu"], eps=MODEL["eps"], zeta=MODEL["zeta"],
+                 zeta_r=MODEL["zeta_r"], rotational_drag=MODEL["rotational_drag"],
+                 skin=MODEL["skin"], nthreads=None, **kwargs):
         super().__init__(**kwargs)
         for name, val in (("kn", kn), ("kt", kt), ("zeta_n", zeta_n), ("zeta_t", zeta_t),
                           ("mu", mu), ("zeta", zeta), ("zeta_r", zeta_r)):
@@ -157,7 +159,7 @@ class ChiralGranular(Calculator):
             eng.list_valid = False
         m = atoms.get_masses()
         eng.mass[:] = m
-        eng.inertia[:] = 0.5 * m * r**2
+        eng.inertia[:] = disc_inertia(m, r)
         cell = Cell.from_atoms(atoms)
         H, _, _ = eng.get_cell()
         if (not np.allclose(H, cell.matrix, rtol=0, atol=1e-12 * np.abs(cell.matrix).max())

@@ -1,8 +1,8 @@
 """``chiralgran`` command line.
 
 Subcommands: ``moduli`` (elastic tensor of a driven lattice, chiral vs passive),
-``demo`` (emergent spin of a driven chiral lattice), and stubs ``run``, ``view``,
-``info``, ``resume`` to be filled in.  Each subcommand registers itself through a
+``demo`` (emergent spin of a driven chiral lattice), and the data commands ``run``, ``resume``,
+``info``, ``view`` (:mod:`chiralgran.cli_data`).  Each subcommand registers itself through a
 ``_add_<name>(subparsers)`` function that sets ``func``; add new ones to ``COMMANDS``.
 """
 from __future__ import annotations
@@ -13,14 +13,12 @@ import sys
 import time
 import warnings
 from . import cli_data
-from .validation import ROTATIONAL_DRAG_FRAMES
+from .defaults import MODULI_SCENE, ROTATIONAL_DRAG_FRAMES
 
 __all__ = ["main", "build_parser", "DEFAULT_SCENE"]
 
 #: the documented default scene of ``chiralgran moduli`` (docs/validation.md)
-DEFAULT_SCENE = dict(eps=0.6, mu=1.0, kn=1.0, kt=10.0, zeta_n=1.0, zeta_t=0.5, phi=0.92,
-                     nx=8, ny=8, amplitude=1e-3, period=1.0, dt=0.01, step=1e-6, nsteps=4,
-                     relax=200, average=100, equilibrate=200, nblocks=5, passive_eps=0.0)
+DEFAULT_SCENE = MODULI_SCENE
 
 
 def _scene_args(p, defaults=DEFAULT_SCENE):
@@ -50,7 +48,7 @@ def _scene_args(p, defaults=DEFAULT_SCENE):
 
 
 def _scene(args, eps):
-    from .measure import lattice_scene
+    from .build import lattice_scene
     return lattice_scene(args.nx, args.ny, phi=args.phi, eps=eps, mu=args.mu, kt=args.kt,
                          kn=args.kn, zeta_n=args.zeta_n, zeta_t=args.zeta_t, zeta=args.zeta,
                          zeta_r=args.zeta_r, rotational_drag=args.rotational_drag,
@@ -173,7 +171,7 @@ def cmd_demo(args):
     return 0
 
 
-# ---------------------------------------------------------------------- stubs
+# ---------------------------------------------------------------------- registry
 COMMANDS = [_add_moduli, _add_demo, cli_data.add_subparsers]
 
 

@@ -15,7 +15,9 @@ from . import theory
 from .calculator import ChiralGranular
 from .drives import Drive, NoDrive
 from .strain import deformation_gradient
-from .validation import check_overlaps
+from .checks import check_overlaps
+from .defaults import (INITIAL_OVERLAP, MAX_OVERLAP, TIMESTEP_RAISE_FACTOR,
+                       TIMESTEP_WARN_FRACTION, disc_inertia)
 
 __all__ = ["DrivenDynamics", "PointLoad", "SimulationError", "TimestepWarning", "SCHEMES"]
 
@@ -79,7 +81,7 @@ class GranularLogger:
 
     def __call__(self):
         a = self.atoms
-        I = 0.5 * a.get_masses() * a.arrays["radii"] ** 2
+        I = disc_inertia(a.get_masses(), a.arrays["radii"])
         w = a.arrays["angular_velocities"]
         ek = a.get_kinetic_energy() + 0.5 * float(I @ w**2)
         s = a.get_stress()
@@ -119,8 +121,8 @@ class DrivenDynamics(MolecularDynamics):
     affine_start : bool
         At t = 0 add the drive's streaming velocity L(0)(r - r_ref) to the velocities.
     check_timestep : bool
-        Warn above ``theory.WARN_FRACTION`` (0.5) x and raise above
-        ``theory.RAISE_FACTOR`` (1.2) x the damped Gershgorin estimate
+        Warn above ``TIMESTEP_WARN_FRACTION`` (0.5) x and raise above
+        ``TIMESTEP_RAISE_FACTOR`` (1.2) x the damped Gershgorin estimate
         :func:`chiralgran.theory.critical_timestep` (measured limits of dense packings:
         1.24-1.6 x the estimate).
     max_overlap : float
@@ -134,7 +136,8 @@ class DrivenDynamics(MolecularDynamics):
     """
 
     def __init__(self, atoms, timestep, drive=None, loads=None, scheme="verlet",
-                 affine_start=True, check_timestep=True, max_overlap=1.0, initial_overlap=0.5,
+                 affine_start=True, check_timestep=True, max_overlap=MAX_OVERLAP,
+                 initial_overlap=INITIAL_OVERLAP,
                  trajectory=None, logfile=None, loginterval=1, append_trajectory=False):
         if not isinstance(atoms.calc, ChiralGranular):
             raise TypeError("atoms.calc must be a chiralgran.ChiralGranular calculator: "
@@ -203,21 +206,21 @@ class DrivenDynamics(MolecularDynamics):
                                        zeta_r=zr, mr2_min=mr2, scheme=self.scheme)
         what = (f"kn={p['kn']:g}, kt={kt:g}, zeta_n={p['zeta_n']:g}, zeta_t={zt:g}, "
                 f"zeta={p['zeta']:g}, zeta_r={zr:g}, m_min={m_min:.3g}")
-        if dt > theory.RAISE_FACTOR * est:
+        if dt > TIMESTEP_RAISE_FACTOR * est:
             raise ValueError(
                 f"timestep {dt:g} exceeds the stability estimate {est:.3g} by more than "
-                f"{theory.RAISE_FACTOR:g} x (limit {theory.RAISE_FACTOR * est:.3g}; damped "
+                f"{TIMESTEP_RAISE_FACTOR:g} x (limit {TIMESTEP_RAISE_FACTOR * est:.3g}; damped "
                 f"Gershgorin bound with {what}; measured limits of dense packings are "
                 f"1.24-1.6 x the estimate, docs/performance.md); use dt <= "
-                f"{theory.WARN_FRACTION * est:.3g}, or pass check_timestep=False if the "
+                f"{TIMESTEP_WARN_FRACTION * est:.3g}, or pass check_timestep=False if the "
                 "packing is sparse (a binary contact is stable up to ~2.7 x the estimate)")
-        if dt > theory.WARN_FRACTION * est:
+        if dt > TIMESTEP_WARN_FRACTION * est:
             warnings.warn(
                 f"timestep {dt:g} is above half the stability estimate {est:.3g} "
-                f"(WARN_FRACTION = {theory.WARN_FRACTION:g}; {what}): stable, but the "
+                f"(TIMESTEP_WARN_FRACTION = {TIMESTEP_WARN_FRACTION:g}; {what}): stable, but the "
                 f"end-state error is large "
                 f"(docs/performance.md, work-precision); dt <= "
-                f"{theory.WARN_FRACTION * est:.3g} is recommended",
+                f"{TIMESTEP_WARN_FRACTION * est:.3g} is recommended",
                 TimestepWarning, stacklevel=3)
 
     def _set_loads(self):

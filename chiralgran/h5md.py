@@ -41,6 +41,8 @@ import numpy as np
 from ase import Atoms
 from ase.calculators.singlepoint import SinglePointCalculator
 
+from .defaults import disc_inertia
+
 __all__ = ["H5MDWriter", "H5MDReader", "read_h5md", "is_h5md", "standard_observables"]
 
 _PER_FRAME = {  # element: (tail shape from N, source)
@@ -91,7 +93,7 @@ def standard_observables(dyn=None):
 
     def erot(atoms):
         m = atoms.get_masses()
-        inertia = 0.5 * m * atoms.arrays["radii"] ** 2
+        inertia = disc_inertia(m, atoms.arrays["radii"])
         return float(0.5 * np.sum(inertia * atoms.arrays["angular_velocities"] ** 2))
 
     def spin(atoms):

@@ -31,14 +31,14 @@ import warnings
 
 import numpy as np
 
-from . import build, theory
+from . import theory
 from .calculator import ChiralGranular
 from .drives import OscillatoryShear
 from .dynamics import DrivenDynamics, SimulationError
 from .strain import STRAIN_NAMES, STRESS_NAMES, stress_components
 
 __all__ = ["ElasticTensor", "EmergentSpin", "elastic_tensor", "emergent_spin",
-           "LinearityWarning", "lattice_scene", "block_average", "fit_slope",
+           "LinearityWarning", "block_average", "fit_slope",
            "clone_state", "restore_state", "MODULI"]
 
 #: named moduli: name -> how it is read from C (SM Eq. constitutive_full)
@@ -50,17 +50,6 @@ class LinearityWarning(UserWarning):
 
 
 # ---------------------------------------------------------------------- helpers
-def lattice_scene(nx=16, ny=16, phi=0.92, eps=0.6, mu=1.0, kt=10.0, kn=1.0, zeta_n=1.0,
-                  zeta_t=0.5, zeta=0.0, zeta_r=0.0, rotational_drag="flow", nthreads=None):
-    """Triangular lattice (bonds along x) with a :class:`ChiralGranular` calculator; the
-    paper's parameters (SM Table "params") by default."""
-    atoms = build.triangular_lattice(nx, ny, phi=phi)
-    atoms.calc = ChiralGranular(kn=kn, kt=kt, zeta_n=zeta_n, zeta_t=zeta_t, mu=mu, eps=eps,
-                                zeta=zeta, zeta_r=zeta_r, rotational_drag=rotational_drag,
-                                nthreads=nthreads)
-    return atoms
-
-
 def clone_state(engine):
     """Full engine state (positions, velocities, spins, cell, drive, contact history)."""
     return engine.get_state()

@@ -10,7 +10,7 @@ from __future__ import annotations
 import difflib
 import os
 
-from .validation import ROTATIONAL_DRAG_FRAMES
+from .defaults import MODEL, ROTATIONAL_DRAG_FRAMES
 
 try:                                    # Python >= 3.11
     import tomllib
@@ -25,11 +25,8 @@ _REQ = object()
 SCHEMA = {
     "lattice": {"nx": (int, _REQ), "ny": (int, _REQ), "phi": (float, _REQ),
                 "radius": (float, 1.0), "density": (float, 1.0), "angle": (float, 0.0)},
-    "model": {"kn": (float, 1.0), "kt": (float, 10.0), "zeta_n": (float, 1.0),
-              "zeta_t": (float, 0.5), "mu": (float, 1.0), "eps": (float, 0.0),
-              "zeta": (float, 0.0), "zeta_r": (float, 0.0),
-              "rotational_drag": (str, "flow"), "skin": (float, 0.3),
-              "nthreads": (int, None)},
+    "model": dict({k: (type(v), v) for k, v in MODEL.items()
+                   if k not in ("sense", "truncation")}, nthreads=(int, None)),
     "drive": {"type": (str, "none"), "amplitude": (float, None), "period": (float, None),
               "phase": (float, None), "rate": (float, None), "thickness": (float, None)},
     "run": {"dt": (float, _REQ), "steps": (int, _REQ), "scheme": (str, "verlet"),

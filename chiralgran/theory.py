@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["reduced_mass", "damping_ratio", "restitution", "contact_time",
-           "critical_timestep", "RAISE_FACTOR", "WARN_FRACTION", "odd_modulus_prediction", "ODD_SIGN"]
+           "critical_timestep", "odd_modulus_prediction", "ODD_SIGN"]
 
 
 def reduced_mass(m1, m2):
@@ -78,13 +78,6 @@ def critical_timestep(kn, kt, m_min, r_min, coordination=6, zeta_n=0.0, zeta_t=0
     gamma = 2.0 * coordination * (zeta_n + 3.0 * zeta_t) / m_min + drag
     xi = gamma / (2.0 * w)
     return float(2.0 / w * (np.sqrt(1.0 + xi * xi) - xi))
-
-
-#: dt above RAISE_FACTOR x critical_timestep (coordination 6) is refused: the smallest
-#: measured limit (dense lattice, verlet-predicted, kt/kn = 100) is 1.24 x the estimate
-RAISE_FACTOR = 1.2
-#: dt above WARN_FRACTION x critical_timestep gives a TimestepWarning
-WARN_FRACTION = 0.5
 
 
 def odd_modulus_prediction(mu, eps, G, spinning=True, Omega=None):

@@ -11,7 +11,8 @@ import sys
 import warnings
 
 from chiralgran.cli import DEFAULT_SCENE as S
-from chiralgran.measure import ElasticTensor, lattice_scene
+from chiralgran.measure import ElasticTensor
+from chiralgran.build import lattice_scene
 from chiralgran.results import plot_stress_strain, write_json
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -19,7 +19,8 @@ import time
 import numpy as np
 
 from _common import default_out, figure_parser, pyplot, save_figure, write_results
-from chiralgran.measure import EmergentSpin, lattice_scene
+from chiralgran.measure import EmergentSpin
+from chiralgran.build import lattice_scene
 
 OUT = default_out("fig3ab_spin")
 PHI_CONTACT = np.pi / (2 * np.sqrt(3))           # 0.9069: neighbours touch

@@ -19,7 +19,8 @@ import numpy as np
 
 from _common import default_out, figure_parser, pyplot, save_figure, write_results
 from chiralgran import theory
-from chiralgran.measure import ElasticTensor, LinearityWarning, lattice_scene
+from chiralgran.measure import ElasticTensor, LinearityWarning
+from chiralgran.build import lattice_scene
 
 OUT = default_out("fig3de_ko")
 EPS = sorted(set(np.round(np.arange(0.0, 0.901, 0.05), 3).tolist() + [0.12, 0.14, 0.16]))

@@ -31,7 +31,8 @@ import numpy as np
 
 import chiralgran as cg
 from chiralgran.build import lattice_spacing
-from chiralgran.measure import clone_state, lattice_scene, restore_state
+from chiralgran.measure import clone_state, restore_state
+from chiralgran.build import lattice_scene
 from chiralgran.results import write_json
 
 HERE = os.path.dirname(os.path.abspath(__file__))

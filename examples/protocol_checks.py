@@ -23,7 +23,8 @@ import os
 import time
 import warnings
 
-from chiralgran.measure import ElasticTensor, _steps_per_period, lattice_scene
+from chiralgran.measure import ElasticTensor, _steps_per_period
+from chiralgran.build import lattice_scene
 
 from _common import write_data
 

@@ -34,7 +34,8 @@ ROWS = [
 
 
 def one(change):
-    from chiralgran.measure import ElasticTensor, lattice_scene
+    from chiralgran.build import lattice_scene
+    from chiralgran.measure import ElasticTensor
     p = dict(BASE, **change)
     atoms = lattice_scene(p["n"], p["n"], phi=p["phi"], eps=p["eps"], kt=p["kt"])
     with warnings.catch_warnings():

@@ -29,7 +29,8 @@ import numpy as np
 
 from _common import default_out, figure_parser, pyplot, save_figure, write_results
 from chiralgran.cli import DEFAULT_SCENE as S
-from chiralgran.measure import ElasticTensor, lattice_scene
+from chiralgran.measure import ElasticTensor
+from chiralgran.build import lattice_scene
 
 OUT = default_out("sm_full_tensor")
 

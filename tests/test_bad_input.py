@@ -7,7 +7,7 @@ import pytest
 import chiralgran as cg
 from chiralgran.checkpoint import Checkpointer, CheckpointError, load_checkpoint
 from chiralgran.h5md import H5MDWriter, read_h5md
-from chiralgran.validation import check_atoms, check_overlaps
+from chiralgran.checks import check_atoms, check_overlaps
 
 
 def lattice(nx=6, ny=6, phi=0.9, **calc):

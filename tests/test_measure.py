@@ -13,8 +13,8 @@ import pytest
 import chiralgran as cg
 from chiralgran import measure, strain, theory
 from chiralgran.cli import main
-from chiralgran.measure import (ElasticTensor, EmergentSpin, block_average, fit_slope,
-                                lattice_scene, restore_state, static_elastic_tensor)
+from chiralgran.measure import ElasticTensor, EmergentSpin, block_average, fit_slope, restore_state, static_elastic_tensor
+from chiralgran.build import lattice_scene
 
 FAST = dict(step=1e-6, nsteps=2, relax=5, average=5, equilibrate=100, nblocks=5)
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import chiralgran as cg
-from chiralgran import theory
+from chiralgran import defaults, theory
 from chiralgran.dynamics import SimulationError
 
 LAW = dict(kn=1.0, zeta_n=1.0, zeta_t=0.5, mu=1.0, eps=0.6)
@@ -107,7 +107,7 @@ def test_largest_accepted_timestep_is_stable_on_dense_lattice(scheme, kt):
     """Just below the raise threshold (1.2 x the damped estimate) the densest packing
     (6 sticky contacts per disc) stays stable: the threshold is below the real limit."""
     est = theory.critical_timestep(1.0, kt, np.pi, 1.0, zeta_n=1.0, zeta_t=0.5)
-    dt = 0.99 * theory.RAISE_FACTOR * est
+    dt = 0.99 * defaults.TIMESTEP_RAISE_FACTOR * est
     atoms = _lattice(kt=kt, noise=1e-4, mu=1e3)
     with pytest.warns(cg.TimestepWarning, match="above half the stability estimate"):
         dyn = cg.DrivenDynamics(atoms, dt, drive=cg.OscillatoryShear(1e-3, 1.0),
@@ -119,7 +119,7 @@ def test_largest_accepted_timestep_is_stable_on_dense_lattice(scheme, kt):
     assert np.isfinite(pec).all() and np.abs(pec).max() < 1e-3
     with pytest.raises(ValueError, match=r"exceeds the stability estimate [\d.]+ by more "
                                          r"than 1.2 x \(limit [\d.]+;.*kt=.*use dt <= [\d.]+"):
-        cg.DrivenDynamics(_lattice(kt=kt), 1.02 * theory.RAISE_FACTOR * est)
+        cg.DrivenDynamics(_lattice(kt=kt), 1.02 * defaults.TIMESTEP_RAISE_FACTOR * est)
 
 
 def _binary_energy_ratio(dt, kt, scheme):

@@ -14,7 +14,8 @@ import pytest
 
 import chiralgran as cg
 from chiralgran.build import lattice_spacing
-from chiralgran.measure import ElasticTensor, EmergentSpin, lattice_scene
+from chiralgran.measure import ElasticTensor, EmergentSpin
+from chiralgran.build import lattice_scene
 
 SPIN = dict(amplitude=1e-3, period=1.0, dt=0.01, equilibrate=100, average=50)
 TENSOR_FAST = dict(step=1e-6, nsteps=2, relax=5, average=5, equilibrate=100)

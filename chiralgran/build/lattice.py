@@ -10,10 +10,11 @@ from __future__ import annotations
 import numpy as np
 from ase import Atoms
 
-from .cell import Cell
-from .validation import check_atoms, check_finite
+from ..cell import Cell
+from ..checks import check_atoms, check_finite
+from ..defaults import DENSITY, MODEL, RADIUS
 
-__all__ = ["discs", "triangular_lattice", "lattice_spacing"]
+__all__ = ["discs", "triangular_lattice", "lattice_spacing", "lattice_scene"]
 
 
 def _ase_cell(cell):
@@ -34,7 +35,7 @@ def _ase_cell(cell):
     return out
 
 
-def discs(positions, radii, cell, pbc=(True, True, False), density=1.0):
+def discs(positions, radii, cell, pbc=(True, True, False), density=DENSITY):
     """Discs at ``positions`` with ``radii`` in ``cell``.
 
     Parameters
@@ -78,14 +79,14 @@ def discs(positions, radii, cell, pbc=(True, True, False), density=1.0):
     return atoms
 
 
-def lattice_spacing(phi, radius=1.0):
+def lattice_spacing(phi, radius=RADIUS):
     """Nearest-neighbour spacing of a triangular lattice of discs at packing fraction phi."""
     if not 0 < phi < 1:
         raise ValueError(f"packing fraction must be in (0, 1), got {phi!r}")
     return radius * np.sqrt(2 * np.pi / (np.sqrt(3) * phi))
 
 
-def triangular_lattice(nx, ny, phi, radius=1.0, density=1.0, angle=0.0):
+def triangular_lattice(nx, ny, phi, radius=RADIUS, density=DENSITY, angle=0.0):
     """Periodic triangular lattice of ``nx * ny`` equal discs.
 
     Parameters
@@ -127,3 +128,31 @@ def triangular_lattice(nx, ny, phi, radius=1.0, density=1.0, angle=0.0):
         x, y = y, x
         L = (L[1], L[0])
     return discs(np.column_stack([x, y]), radius, L, density=density)
+
+
+def lattice_scene(nx=16, ny=16, phi=0.92, eps=0.6, nthreads=None, **model):
+    """Triangular lattice (bonds along x) with a :class:`~chiralgran.ChiralGranular`
+    calculator: the scene of the paper's Fig. 2-3 measurements.
+
+    Parameters
+    ----------
+    nx, ny, phi : int, int, float
+        As in :func:`triangular_lattice`.
+    eps : float
+        Chirality (default 0.6, the paper's).
+    nthreads : int, optional
+        OpenMP threads of the calculator.
+    **model
+        Any other :class:`~chiralgran.ChiralGranular` parameter (kn, kt, zeta_n, zeta_t,
+        mu, zeta, zeta_r, rotational_drag, sense, truncation, skin); the defaults are
+        :data:`chiralgran.defaults.MODEL`.
+
+    Returns
+    -------
+    ase.Atoms
+    """
+    from ..calculator import ChiralGranular
+
+    atoms = triangular_lattice(nx, ny, phi=phi)
+    atoms.calc = ChiralGranular(eps=eps, nthreads=nthreads, **model)
+    return atoms

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .defaults import ROTATIONAL_DRAG_FRAMES
+
 __all__ = ["check_atoms", "check_positive", "check_finite", "check_overlaps",
-           "check_rotational_drag"]
+           "check_rotational_drag", "check_choice", "pair_overlaps", "deepest_overlap"]
 
 
 def check_finite(name, value):
@@ -28,7 +30,15 @@ def check_positive(name, value, allow_zero=True):
     return v
 
 
-ROTATIONAL_DRAG_FRAMES = ("flow", "lab")
+def check_choice(name, value, choices, meaning=""):
+    """``value`` if it is one of ``choices``, else ValueError naming ``name`` and the choices."""
+    if value not in choices:
+        import difflib
+        near = difflib.get_close_matches(str(value), [str(c) for c in choices], n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise ValueError(f"{name} must be one of {', '.join(repr(c) for c in choices)}"
+                         f"{meaning}, got {value!r}{hint}")
+    return value
 
 
 def check_rotational_drag(value):
@@ -86,42 +96,61 @@ def check_atoms(atoms, max_overlap=None):
     return True
 
 
-def check_overlaps(atoms, max_overlap=0.5):
-    """Raise ValueError if two discs overlap by more than ``max_overlap`` times the smaller
-    radius (minimum image in periodic directions, any cell tilt).  Returns the largest
-    relative overlap found (0 if none).
+def pair_overlaps(atoms, reach=0.0):
+    """Pairs of discs closer than R_i + R_j + ``reach`` (minimum image, any cell tilt).
+
+    Returns
+    -------
+    i, j : ndarray of int, shape (M,)
+        Pair indices with i < j.
+    dist : ndarray, shape (M,)
+        Centre distances (length).
 
     Pairs come from a ``scipy.spatial.cKDTree`` on the positions wrapped into the cell and
-    their eight periodic images, so the check costs O(N log N).
+    their eight periodic images, so the search costs O(N log N).
     """
     from scipy.spatial import cKDTree
 
-    max_overlap = check_positive("max_overlap", max_overlap)
+    from .cell import Cell
+
     check_atoms(atoms)              # finite positions, radii > 0, valid cell first
     n = len(atoms)
-    if n < 2:
-        return 0.0
-    pos = atoms.positions[:, :2]
     r = np.asarray(atoms.arrays["radii"], float)
-    H = atoms.cell.array[:2, :2]                     # rows = cell vectors
-    pbc = [bool(p) for p in atoms.pbc[:2]]
-    frac = np.linalg.solve(H.T, pos.T).T
-    for ax in range(2):
-        if pbc[ax]:
-            frac[:, ax] -= np.floor(frac[:, ax])
-    base = frac @ H
-    shifts = [(sx, sy) for sx in ((-1, 0, 1) if pbc[0] else (0,))
-              for sy in ((-1, 0, 1) if pbc[1] else (0,))]
-    ext = np.concatenate([(frac + s) @ H for s in shifts])
+    if n < 2:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+    cell = Cell.from_atoms(atoms)
+    base = cell.wrap(atoms.positions[:, :2])
+    shifts = [(sx, sy) for sx in ((-1, 0, 1) if cell.pbc[0] else (0,))
+              for sy in ((-1, 0, 1) if cell.pbc[1] else (0,))]
+    ext = np.concatenate([base + cell.cartesian(np.array(s, float)) for s in shifts])
     owner = np.tile(np.arange(n), len(shifts))
-    d = cKDTree(base).sparse_distance_matrix(cKDTree(ext), 2.0 * float(r.max()),
+    d = cKDTree(base).sparse_distance_matrix(cKDTree(ext), 2.0 * float(r.max()) + reach,
                                              output_type="ndarray")
     i, k, dist = d["i"], d["j"], d["v"]
     j = owner[k]
-    keep = i < j
-    i, j, dist = i[keep], j[keep], dist[keep]
+    keep = (i < j) & (dist < r[i] + r[j] + reach)
+    return i[keep].astype(int), j[keep].astype(int), dist[keep]
+
+
+def deepest_overlap(atoms):
+    """Largest overlap (R_i + R_j - r_ij) / min(R_i, R_j) over all pairs (0 if none)."""
+    i, j, dist = pair_overlaps(atoms)
     if len(i) == 0:
         return 0.0
+    r = np.asarray(atoms.arrays["radii"], float)
+    return float(max(((r[i] + r[j] - dist) / np.minimum(r[i], r[j])).max(), 0.0))
+
+
+def check_overlaps(atoms, max_overlap=0.5):
+    """Raise ValueError if two discs overlap by more than ``max_overlap`` times the smaller
+    radius (minimum image in periodic directions, any cell tilt).  Returns the largest
+    relative overlap found (0 if none); pairs from :func:`pair_overlaps`.
+    """
+    max_overlap = check_positive("max_overlap", max_overlap)
+    i, j, dist = pair_overlaps(atoms)
+    if len(i) == 0:
+        return 0.0
+    r = np.asarray(atoms.arrays["radii"], float)
     rel = (r[i] + r[j] - dist) / np.minimum(r[i], r[j])
     w = int(np.argmax(rel))
     if rel[w] > max_overlap:
@@ -131,6 +160,6 @@ def check_overlaps(atoms, max_overlap=0.5):
             f"{r[a] + r[b] - dist[w]:.4g} = {rel[w]:.3g} x the smaller radius, more than the "
             f"allowed {max_overlap:g}; {int(np.sum(rel > max_overlap))} pair(s) exceed it. "
             "Lower the packing fraction, enlarge the cell or relax the packing first "
-            "(e.g. frictionless FIRE), or pass a larger limit (DrivenDynamics(..., "
+            "(chiralgran.build.relax), or pass a larger limit (DrivenDynamics(..., "
             "initial_overlap=...), check_atoms(atoms, max_overlap=...)) if this is intended")
     return float(max(rel.max(), 0.0))
