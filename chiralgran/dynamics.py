@@ -7,6 +7,7 @@ steps run inside compiled code.
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 from ase.md.md import MolecularDynamics
@@ -19,7 +20,7 @@ from .checks import check_overlaps
 from .defaults import (INITIAL_OVERLAP, MAX_OVERLAP, TIMESTEP_RAISE_FACTOR,
                        TIMESTEP_WARN_FRACTION, disc_inertia)
 
-__all__ = ["DrivenDynamics", "PointLoad", "SimulationError", "TimestepWarning", "SCHEMES"]
+__all__ = ["DrivenDynamics", "Contacts", "PointLoad", "SimulationError", "TimestepWarning", "SCHEMES"]
 
 #: integration schemes (docs/model.md, "Time integration")
 SCHEMES = ("verlet", "verlet-predicted")
@@ -99,6 +100,20 @@ class GranularLogger:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class Contacts(NamedTuple):
+    """Closed contacts and their forces (:meth:`DrivenDynamics.contacts`)."""
+
+    i: np.ndarray
+    j: np.ndarray
+    rij: np.ndarray
+    fn: np.ndarray
+    ft: np.ndarray
+    force: np.ndarray
+    s: np.ndarray
+    state: np.ndarray
+    image: np.ndarray
 
 
 class DrivenDynamics(MolecularDynamics):
@@ -386,6 +401,48 @@ class DrivenDynamics(MolecularDynamics):
         self._initial_forces()
         self._pull()
         return F
+
+    def contacts(self):
+        """Closed contacts of the current state and their forces.
+
+        Evaluated like ``atoms.get_forces()``: at the current positions and full-step
+        velocities with the committed tangential history; the integrator's buffers are
+        not changed (the next step is the same with or without this call).
+
+        Returns
+        -------
+        Contacts
+            Named arrays over the M closed contacts: ``i``, ``j`` (int, i < j), ``rij``
+            (M, 2) minimum-image r_i - r_j (length), ``fn``, ``ft`` (normal and tangential
+            force components on i along n = rij/|rij| and t = z x n; j feels the
+            opposite), ``force`` (M, 2) = fn n + ft t on i, ``s`` (tangential spring
+            stretch, length), ``state`` (at the last step: 1 sticking, 2 sliding with sense
+            +1, threshold mu (1 + eps), 3 sliding with sense -1, mu (1 - eps); 0 not yet
+            stepped), and ``image`` (index 0..8 of j's periodic image).
+        """
+        self._push_if_changed()
+        eng = self.engine
+        saved = (eng.forces.copy(), eng.torques.copy(), eng.onebody.copy(), eng.have_onebody)
+        try:
+            eng.compute(pair=True)
+            ii, jj, kk, ss, st, fn, ft = eng.pairs()
+        finally:
+            eng.set_forces(saved[0], saved[1])
+            eng.onebody[...] = saved[2]
+            eng.have_onebody = saved[3]
+        from .cell import Cell
+        cell = Cell(eng.get_cell()[0], (bool(eng.pbcx), bool(eng.pbcy)))
+        r = np.asarray(eng.radius)
+        rij = cell.minimum_image(eng.pos[ii] - eng.pos[jj])
+        d = np.linalg.norm(rij, axis=1)
+        on = d < r[ii] + r[jj]
+        rij, d = rij[on], d[on]
+        nvec = rij / d[:, None]
+        tvec = np.column_stack([-nvec[:, 1], nvec[:, 0]])
+        fn, ft = fn[on], ft[on]
+        return Contacts(i=ii[on].astype(int), j=jj[on].astype(int), rij=rij, fn=fn, ft=ft,
+                        force=fn[:, None] * nvec + ft[:, None] * tvec, s=ss[on],
+                        state=st[on].astype(int), image=kk[on].astype(int))
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint(self, path, extra=None):

@@ -429,3 +429,43 @@ def test_calc_set_between_runs_recomputes_the_forces():
     eng = dyn.engine
     expect = v0 + 0.5 * 0.01 * (f_new + eng.forces) / eng.mass[:, None]
     np.testing.assert_allclose(eng.vel, expect, rtol=0, atol=1e-14)
+
+
+def test_contacts_of_a_driven_lattice_do_not_perturb_the_run():
+    """DrivenDynamics.contacts(): 6 contacts per disc in the phi = 0.92 lattice, and the
+    trajectory is bit-identical with and without the call (zeta > 0: one-body buffer)."""
+    def make():
+        a = cg.build.lattice_scene(4, 4, eps=0.6, zeta=0.5)
+        return a, cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
+    a1, d1 = make()
+    a2, d2 = make()
+    d1.run(150)
+    d2.run(150)
+    c = d2.contacts()
+    assert len(c.i) == 3 * len(a2) and np.all(c.i < c.j)
+    assert np.all(np.abs(c.ft) <= 1.6 * np.abs(c.fn) + 1e-15)     # mu (1 + eps) cap
+    d1.run(50)
+    d2.run(50)
+    assert np.array_equal(a1.positions, a2.positions)
+    assert np.array_equal(a1.get_momenta(), a2.get_momenta())
+    assert np.array_equal(a1.arrays["angular_velocities"], a2.arrays["angular_velocities"])
+
+
+def test_contact_forces_sum_to_the_calculator_forces():
+    """Frictionless disordered packing at rest, contacts across the periodic boundary: the
+    per-contact forces scattered onto the discs are the calculator's forces."""
+    rng = np.random.default_rng(3)
+    a = cg.build.triangular_lattice(6, 6, 0.95)
+    a.positions[:, :2] += rng.normal(scale=0.05, size=(len(a), 2))
+    a.calc = cg.ChiralGranular(mu=0.0)
+    ref = a.copy()
+    ref.calc = cg.ChiralGranular(mu=0.0)
+    dyn = cg.DrivenDynamics(a, 0.01)
+    c = dyn.contacts()
+    f = np.zeros((len(a), 2))
+    np.add.at(f, c.i, c.force)
+    np.add.at(f, c.j, -c.force)
+    assert np.any(c.image != 4)                   # some contacts cross the boundary
+    assert np.allclose(f, ref.get_forces()[:, :2], rtol=0, atol=1e-13)
+    assert np.abs(f).max() > 1e-3
+    assert np.allclose(c.fn, 1.0 * (2.0 - np.linalg.norm(c.rij, axis=1)), atol=1e-13)
