@@ -6,9 +6,19 @@ m = density * pi * R^2.  The cell is ``pbc = (True, True, False)`` with the thir
 vector of length 1 along z, so ``atoms.get_volume()`` is the 2D area.
 
 Modules: :mod:`~chiralgran.build.lattice` (discs, perfect lattices, the measurement
-scene), :mod:`~chiralgran.build.relax` (frictionless relaxation of overlaps).
+scene), :mod:`~chiralgran.build.relax` (frictionless relaxation of overlaps),
+:mod:`~chiralgran.build.crystals` (polycrystals, a circular grain, a dislocation dipole).
 """
+from .crystals import (
+    circular_grain,
+    commensurate_rotation,
+    dislocation_dipole,
+    max_lattice_phi,
+    polycrystal,
+)
 from .lattice import discs, lattice_scene, lattice_spacing, triangular_lattice
 from .relax import relax
 
-__all__ = ["discs", "triangular_lattice", "lattice_spacing", "lattice_scene", "relax"]
+__all__ = ["circular_grain", "commensurate_rotation", "discs", "dislocation_dipole",
+           "lattice_scene", "lattice_spacing", "max_lattice_phi", "polycrystal", "relax",
+           "triangular_lattice"]

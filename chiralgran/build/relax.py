@@ -47,8 +47,10 @@ def relax(atoms, max_overlap=0.05, fmax=None, steps=20000, kn=1.0, maxstep=None,
     Raises
     ------
     ValueError
-        If the overlaps cannot be brought below ``max_overlap`` in ``steps`` steps (the
-        packing fraction is too high for the cell, or more steps are needed).
+        If the overlaps are not below ``max_overlap`` at the end: either the relaxation
+        converged (forces below ``fmax``) to a packing that overlaps more (a dense packing
+        with defects: the message gives the overlap reached), or it did not converge in
+        ``steps`` steps.
     """
     from ase.optimize import FIRE
 
@@ -66,16 +68,23 @@ def relax(atoms, max_overlap=0.05, fmax=None, steps=20000, kn=1.0, maxstep=None,
     atoms.arrays["angular_velocities"][:] = 0.0
     atoms.arrays["angles"][:] = 0.0
     atoms.calc = ChiralGranular(kn=kn, kt=0.0, zeta_n=0.0, zeta_t=0.0, mu=0.0)
+    converged = True
     try:
         if deepest_overlap(atoms) > max_overlap or fmax > 0:
             opt = FIRE(atoms, maxstep=maxstep, logfile=logfile)
-            opt.run(fmax=fmax, steps=int(steps))
+            converged = bool(opt.run(fmax=fmax, steps=int(steps)))
         pos = atoms.positions
         pos[:, 2] = 0.0
         atoms.positions = pos
     finally:
         atoms.calc = old
     worst = deepest_overlap(atoms)
+    if worst > max_overlap and converged:
+        raise ValueError(
+            f"the relaxed packing (all forces below fmax = {fmax:.3g}) still has an overlap "
+            f"of {worst:.3g} x the smaller radius, above max_overlap = {max_overlap:g}: this "
+            "configuration cannot be relaxed below it at this density; lower the packing "
+            f"fraction or pass max_overlap >= {worst:.2g}")
     if worst > max_overlap:
         raise ValueError(
             f"relaxation left an overlap of {worst:.3g} x the smaller radius after {steps} "
