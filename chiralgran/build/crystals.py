@@ -341,7 +341,7 @@ def _network_relax(pos, H, a, pbc=(True, True), maxiter=2000):
         return 0.5 * float(((r - a) ** 2).sum()), g.ravel()
 
     res = minimize(energy, pos.ravel(), jac=True, method="L-BFGS-B",
-                   options=dict(maxiter=maxiter, gtol=1e-10 * a))
+                   options={"maxiter": maxiter, "gtol": 1e-10 * a})
     return res.x.reshape(n, 2)
 
 
