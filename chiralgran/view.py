@@ -7,7 +7,8 @@ files (GIF through pillow, MP4 through ffmpeg when it is installed).
 Colour quantities (:data:`QUANTITIES`): ``spin`` (angular velocity), ``dangle``
 (angle change since the previous frame divided by the time between them, the emergent
 spin of the SM; the first frame falls back to ``spin``), ``angle``, ``force`` (|F|),
-``speed`` (|v|), ``radius``.
+``speed`` (|v|), ``radius``, ``psi6`` (|psi6| over Voronoi neighbours,
+:func:`chiralgran.analysis.psi6`), ``coordination`` (number of Voronoi neighbours).
 """
 from __future__ import annotations
 
@@ -24,6 +25,8 @@ QUANTITIES = {
     "force": "|force|",
     "speed": "|velocity|",
     "radius": "radius",
+    "psi6": "|psi6|",
+    "coordination": "Voronoi neighbours",
 }
 _DIVERGING = {"spin", "dangle", "angle"}
 
@@ -53,6 +56,12 @@ def quantity(atoms, name, prev=None):
         return np.zeros(n) if f is None else np.linalg.norm(np.asarray(f)[:, :2], axis=1)
     if name == "speed":
         return np.linalg.norm(atoms.get_velocities()[:, :2], axis=1)
+    if name == "psi6":
+        from .analysis import psi6
+        return np.abs(psi6(atoms))
+    if name == "coordination":
+        from .analysis import coordination
+        return coordination(atoms).astype(float)
     return np.asarray(atoms.arrays["radii"], float)
 
 

@@ -121,3 +121,29 @@ def test_particle_spin_slope_and_endpoints():
     assert s["above"]["n"] == 2 and s["above"]["mean"] == pytest.approx(-1e-3)
     with pytest.raises(ValueError, match="method"):
         particle_spin(lin, t, method="median")
+
+
+def test_incremental_analysis_equals_a_fresh_one_along_a_trajectory():
+    """Re-using and flip-repairing the triangulation gives exactly the neighbours,
+    coordination, psi6, 5-7 pairs and Burgers vectors of a fresh triangulation, over a
+    driven polycrystal whose structure changes (strong drive)."""
+    at = cg.build.polycrystal(400, 0.88, 4, seed=11, max_overlap=0.1)
+    at.calc = cg.ChiralGranular(eps=0.6)
+    dyn = cg.DrivenDynamics(at, 0.01, drive=cg.OscillatoryShear(3e-2, 1.0))
+    inc = Defects()
+
+    def check():
+        a, f = inc.compute(at), Defects(reuse=False).compute(at)
+        assert np.array_equal(a._neighbors.i, f._neighbors.i)
+        assert np.array_equal(a._neighbors.j, f._neighbors.j)
+        assert np.allclose(a._neighbors.rij, f._neighbors.rij, atol=1e-9)
+        assert np.array_equal(a.coordination, f.coordination)
+        assert np.allclose(a.psi6, f.psi6, atol=1e-12)
+        assert np.array_equal(a.pairs, f.pairs)
+        assert np.allclose(a.burgers_vectors, f.burgers_vectors, atol=1e-9, equal_nan=True)
+        assert np.allclose(a.dislocation_positions, f.dislocation_positions, atol=1e-9)
+
+    dyn.attach(check, interval=50)
+    dyn.run(50 * 40)
+    nb = inc._neighbors
+    assert nb.n_reused + nb.n_repaired > 0 and nb.n_repaired > 0   # both paths were taken

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..cell import Cell
-from .order import voronoi_neighbors
+from .order import Neighbors, bond_average, bond_psi6, voronoi_neighbors
 
 __all__ = ["Defects", "DislocationTracker", "defects"]
 
@@ -37,11 +37,18 @@ def _need(obj, attr):
 class Defects:
     """Coordination defects and dislocations of one frame.
 
+    Call ``compute`` again with the next frame of a trajectory: the neighbours come from
+    :class:`~chiralgran.analysis.order.Neighbors`, which re-uses the previous frame's
+    triangulation while it is still Delaunay; then the topology (coordination, 5-7 pairs,
+    Burgers vectors) is unchanged and only psi6 and the positions are recomputed.
+
     Parameters
     ----------
     min_facet : float
         Passed to :func:`~chiralgran.analysis.voronoi_neighbors` (0: every Voronoi
-        neighbour counts).
+        neighbour counts; > 0 uses freud on every frame).
+    reuse : bool
+        Re-use the triangulation of the previous frame when it is still valid.
 
     Examples
     --------
@@ -49,28 +56,45 @@ class Defects:
     >>> d.n_defects, d.dislocation_positions, d.burgers_vectors
     """
 
-    def __init__(self, min_facet=0.0):
+    def __init__(self, min_facet=0.0, reuse=True):
         self.min_facet = float(min_facet)
+        self._neighbors = Neighbors(reuse=reuse)
         self._z = None
+
+    @property
+    def reused(self):
+        """True if the last ``compute`` re-used the previous frame's topology."""
+        return bool(self._neighbors.reused and self.min_facet == 0)
 
     def compute(self, atoms):
         """Analyse ``atoms`` (ase.Atoms in a chiralgran cell); returns self."""
-        i, j, rij = voronoi_neighbors(atoms, min_facet=self.min_facet)
         n = len(atoms)
-        z = np.bincount(i, minlength=n)
-        theta = np.arctan2(rij[:, 1], rij[:, 0])
-        e6 = np.exp(6j * theta)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            psi = (np.bincount(i, e6.real, minlength=n)
-                   + 1j * np.bincount(i, e6.imag, minlength=n)) / z
-        self._z, self._psi6 = z, psi
+        if self.min_facet > 0:
+            i, j, rij = voronoi_neighbors(atoms, min_facet=self.min_facet)
+            same = False
+        else:
+            nb = self._neighbors.compute(atoms)
+            i, j, rij = nb.i, nb.j, nb.rij
+            same = nb.reused and self._z is not None and len(self._z) == n
+        if not same:
+            z = np.bincount(i, minlength=n)
+        else:
+            z = self._z
+        self._psi6 = bond_average(i, bond_psi6(rij), n)
+        self._z = z
         self._cell = Cell.from_atoms(atoms)
         self._pos = np.asarray(atoms.positions[:, :2], float).copy()
         start = np.concatenate([[0], np.cumsum(z)])
         self._nl = (i, j, rij, start)
         # lattice spacing of a triangular crystal at this density (length of b)
         self._spacing = float(np.sqrt(2.0 * self._cell.area / (np.sqrt(3.0) * n)))
-        self._match()
+        if same:
+            # same topology: same pairs and Burgers vectors; the cores moved with the discs
+            # same topology: same 5-7 pairs; circuits again at the new positions
+            if len(self._pairs):
+                self._circuits(self._pairs)
+        else:
+            self._match()
         return self
 
     # ---------------------------------------------------------------- dislocations
@@ -81,6 +105,7 @@ class Defects:
         p5, p7 = i[sel], j[sel]
         if len(p5) == 0:
             self._pairs = np.zeros((0, 2), int)
+            self._k57 = np.zeros(0, int)
             self._bvec = np.zeros((0, 2))
             self._dpos = np.zeros((0, 2))
             self._isolated = np.zeros(0, bool)
@@ -101,13 +126,14 @@ class Defects:
     def _circuits(self, pairs):
         """Burgers vectors of all 5-7 pairs at once (arrays padded to 12 ring entries)."""
         _i, j, rij, start = self._nl
-        z, psi = self._z, self._psi6
+        z = self._z
         nb = len(pairs)
         a5, a7 = pairs[:, 0], pairs[:, 1]
         k5 = start[a5][:, None] + np.arange(5)          # bonds of the 5 (z = 5)
         k7 = start[a7][:, None] + np.arange(7)          # bonds of the 7 (z = 7)
         to7 = j[k5] == a7[:, None]
-        r57 = rij[k5][to7].reshape(nb, 2)
+        self._k57 = k5[to7].reshape(nb)
+        r57 = rij[self._k57]
         ring = np.concatenate([j[k5], j[k7]], axis=1)                  # (nb, 12)
         vec = np.concatenate([rij[k5], rij[k7] + r57[:, None, :]], axis=1)
         valid = (ring != a5[:, None]) & (ring != a7[:, None])
@@ -132,20 +158,36 @@ class Defects:
         steps[~inside] = 0.0
         lengths = np.linalg.norm(steps, axis=2)
         a = np.full(nb, self._spacing)
-        ps = np.where(inside & (z[ring] == 6), psi[ring], 0.0)
-        ps = np.where(np.abs(ps.sum(1))[:, None] > 0, ps, np.where(inside, psi[ring], 0.0))
-        th0 = np.angle(ps.sum(1)) / 6.0
-        k = np.round((np.arctan2(steps[..., 1], steps[..., 0]) - th0[:, None]) / (np.pi / 3))
-        th = th0[:, None] + k * (np.pi / 3)
-        ideal = a[:, None, None] * np.stack([np.cos(th), np.sin(th)], axis=2)
-        ideal[~inside] = 0.0
-        b = -ideal.sum(1)
-        bad = (np.where(inside, lengths, 0.0).max(1) > 1.5 * a) | (cnt < 3)
-        b[bad] = np.nan                              # circuit not made of bonds
-        self._bvec = b
+        self._ring, self._inside = ring, inside
+        th0 = self._orientation()
+        x = (np.arctan2(steps[..., 1], steps[..., 0]) - th0[:, None]) / (np.pi / 3)
+        k = np.round(x)
+        # b = -a exp(i th0) sum_k exp(i k pi / 3): the lattice part (an integer sum) is fixed
+        # by the topology, th0 follows the local orientation
+        S = np.where(inside, np.exp(1j * k * (np.pi / 3)), 0.0).sum(1)
+        # a step within 6 degrees of half-way between two lattice directions cannot be
+        # mapped: the circuit is ambiguous
+        ambiguous = np.any(inside & (np.abs(x - k) > 0.4), axis=1)
+        bad = (np.where(inside, lengths, 0.0).max(1) > 1.5 * a) | (cnt < 3) | ambiguous
+        S[bad] = np.nan                              # circuit not made of lattice bonds
+        self._S, self._th0 = S, th0
+        self._bvec = self._burgers(th0)
         self._r57 = r57
         self._dpos = self._cell.wrap(self._pos[a5] + 0.5 * r57)
         self._isolated = ~np.any(inside & (z[ring] != 6), axis=1)
+
+    def _orientation(self):
+        """Local lattice orientation th0 (rad) of every pair: phase of the mean psi6 of
+        the 6-fold discs of its circuit (of all its discs if there is none) / 6."""
+        ring, inside, z, psi = self._ring, self._inside, self._z, self._psi6
+        ps = np.where(inside & (z[ring] == 6), psi[ring], 0.0)
+        ps = np.where(np.abs(ps.sum(1))[:, None] > 0, ps, np.where(inside, psi[ring], 0.0))
+        return np.angle(ps.sum(1)) / 6.0
+
+    def _burgers(self, th0):
+        """b = -a exp(i th0) S (as a 2-vector) for the circuits' lattice sums S."""
+        c = -self._spacing * np.exp(1j * th0) * self._S
+        return np.column_stack([c.real, c.imag])
 
     # ---------------------------------------------------------------- results
     @property
@@ -186,7 +228,9 @@ class Defects:
 
     @property
     def burgers_vectors(self):
-        """(M, 2) Burgers vectors (length; NaN where the circuit is not made of bonds)."""
+        """(M, 2) Burgers vectors (length; NaN where the circuit is not made of lattice
+        bonds: a step longer than 1.5 spacings, or within 6 degrees of half-way between
+        two lattice directions)."""
         _need(self, "_z")
         return self._bvec.copy()
 

@@ -16,7 +16,8 @@ import numpy as np
 from ..cell import Cell
 from ._box import freud_frame, require_freud
 
-__all__ = ["BACKENDS", "coordination", "psi6", "voronoi_neighbors"]
+__all__ = ["BACKENDS", "Neighbors", "bond_average", "coordination", "psi6",
+           "voronoi_neighbors"]
 
 #: neighbour backends of :func:`voronoi_neighbors`, :func:`psi6`, :func:`coordination`
 BACKENDS = ("qhull", "freud")
@@ -39,46 +40,243 @@ def _qhull_neighbors(atoms):
 def _delaunay_bonds(positions, H, pbc=(True, True)):
     """Delaunay bonds (i, j, rij) of ``positions`` (N, 2) in the cell H (columns = cell
     vectors) with periodic images along the periodic directions; sorted by i, then j."""
-    from scipy.spatial import Delaunay
+    t = _Triangulation(np.asarray(positions, float), np.asarray(H, float), tuple(pbc))
+    return t.i, t.j, t.rij
 
-    cell = Cell(H, pbc)
-    n = len(positions)
-    f = cell.fractional(np.asarray(positions, float))
-    for ax in range(2):
-        if cell.pbc[ax]:
-            f[:, ax] -= np.floor(f[:, ax])
-    # image layer: a few mean spacings wide (Delaunay circumcircles of a packing are a
-    # spacing or two across; an empty hole of the layer's size would be a vacuum)
-    spacing = np.sqrt(abs(np.linalg.det(H)) / max(n, 1))
-    widths = abs(np.linalg.det(H)) / np.linalg.norm(H, axis=0)[::-1]   # heights across a1, a2
-    m = np.minimum(4.0 * spacing / widths, 1.0)
-    idx, shift = [np.arange(n)], [np.zeros((n, 2))]
-    kx = (-1, 0, 1) if cell.pbc[0] else (0,)
-    ky = (-1, 0, 1) if cell.pbc[1] else (0,)
-    for a in kx:
-        for b in ky:
-            if a == 0 and b == 0:
+
+#: image layer of the triangulation, in mean spacings (Delaunay circumcircles of a disc
+#: packing are a spacing or two across)
+_MARGIN = 3.0
+
+
+class _Triangulation:
+    """Delaunay triangulation of discs and a layer of their periodic images, kept as a
+    planar triangulation (vertices = image points: owner disc + fractional position;
+    counterclockwise triangles; the triangle across each edge) so that it can be
+    re-checked, and repaired by Lawson edge flips, at later positions."""
+
+    def __init__(self, positions, H, pbc):
+        from scipy.spatial import Delaunay
+
+        cell = Cell(H, pbc)
+        n = len(positions)
+        f_raw = cell.fractional(positions)
+        f = f_raw.copy()
+        for ax in range(2):
+            if cell.pbc[ax]:
+                f[:, ax] -= np.floor(f[:, ax])
+        spacing = np.sqrt(cell.area / max(n, 1))
+        w = cell.widths
+        m = np.minimum(_MARGIN * spacing / w, 1.0)
+        idx, shift = [np.arange(n)], [np.zeros((n, 2))]
+        kx = (-1, 0, 1) if cell.pbc[0] else (0,)
+        ky = (-1, 0, 1) if cell.pbc[1] else (0,)
+        for a in kx:
+            for b in ky:
+                if a == 0 and b == 0:
+                    continue
+                g = f + (a, b)
+                sel = np.flatnonzero((g[:, 0] > -m[0]) & (g[:, 0] < 1 + m[0])
+                                     & (g[:, 1] > -m[1]) & (g[:, 1] < 1 + m[1]))
+                idx.append(sel)
+                shift.append(np.broadcast_to(np.array((a, b), float), (len(sel), 2)))
+        idx = np.concatenate(idx)
+        fs = f[idx] + np.concatenate(shift)
+        pts = fs @ cell.matrix.T
+        tri = Delaunay(pts, qhull_options="Qt Qbb Qc")
+        simp = tri.simplices.astype(np.int64)
+        nb = tri.neighbors.astype(np.int64)
+        P = pts[simp]
+        cr = ((P[:, 1, 0] - P[:, 0, 0]) * (P[:, 2, 1] - P[:, 0, 1])
+              - (P[:, 1, 1] - P[:, 0, 1]) * (P[:, 2, 0] - P[:, 0, 0]))
+        flip = cr < 0                                 # make every triangle counterclockwise
+        simp[flip] = simp[flip][:, [0, 2, 1]]
+        nb[flip] = nb[flip][:, [0, 2, 1]]
+        self.simp, self.nb = simp, nb
+        self.n, self.pbc = n, cell.pbc
+        self.idx, self.fw = idx, fs
+        self.f_raw, self.H = f_raw, cell.matrix.copy()
+        self.spacing = spacing
+        self.n_flips = 0
+        self._derive()
+        self.rij = pts[self.jj] - pts[self.i]
+
+    def _derive(self):
+        """Bonds of the discs, and one in-circle test per edge of the triangles that
+        touch a disc, from ``simp`` and ``nb``."""
+        n, simp, nb = self.n, self.simp, self.nb
+        touch = np.flatnonzero((simp < n).any(1))
+        T = simp[touch]
+        a = T
+        p = np.concatenate([a[:, 0], a[:, 1], a[:, 2], a[:, 1], a[:, 2], a[:, 0]])
+        q = np.concatenate([a[:, 1], a[:, 2], a[:, 0], a[:, 0], a[:, 1], a[:, 2]])
+        keep = p < n
+        m_all = len(self.idx)
+        key = np.unique(p[keep] * m_all + q[keep])   # an edge is shared by two triangles
+        i, jj = key // m_all, key % m_all
+        j = self.idx[jj]
+        order = np.lexsort((j, i))
+        self.i, self.jj, self.j = i[order].astype(int), jj[order], j[order].astype(int)
+        # the vertex across each edge, and one test per edge
+        intouch = np.zeros(len(simp), bool)
+        intouch[touch] = True
+        t, v = np.nonzero(nb[touch] >= 0)
+        t2 = nb[touch[t], v]
+        once = ~intouch[t2] | (touch[t] < t2)
+        t, v, t2 = t[once], v[once], t2[once]
+        S2 = simp[t2]
+        e1 = T[t, (v + 1) % 3][:, None]
+        e2 = T[t, (v + 2) % 3][:, None]
+        d = S2[np.arange(len(S2)), np.argmax((S2 != e1) & (S2 != e2), axis=1)]
+        self.T = T
+        self.test = np.stack([T[t, 0], T[t, 1], T[t, 2], d])
+        self.test_tv = (touch[t], v)
+
+    def _points(self, positions, H):
+        cell = Cell(H, self.pbc)
+        df = cell.fractional(positions) - self.f_raw
+        for ax in range(2):
+            if self.pbc[ax]:
+                df[:, ax] -= np.round(df[:, ax])
+        return (self.fw + df[self.idx]) @ cell.matrix.T
+
+    def _incircle(self, x, y, a, b, c, d):
+        ax, ay = x[a] - x[d], y[a] - y[d]
+        bx, by = x[b] - x[d], y[b] - y[d]
+        cx, cy = x[c] - x[d], y[c] - y[d]
+        return ((ax * ax + ay * ay) * (bx * cy - by * cx)
+                - (bx * bx + by * by) * (ax * cy - ay * cx)
+                + (cx * cx + cy * cy) * (ax * by - ay * bx))
+
+    def update(self, positions, H, max_flips=None):
+        """(bond vectors, changed) at new positions: the same triangulation if it is
+        still Delaunay there, else repaired by Lawson flips (changed = True); None if it
+        cannot be repaired (then triangulate again)."""
+        if len(positions) != self.n:
+            return None
+        cell = Cell(H, self.pbc)
+        if np.max(np.abs(cell.matrix - self.H)) > 0.25 * float(cell.widths.min()):
+            return None                                   # a box flip or a large strain
+        pts = self._points(positions, H)
+        x, y = pts[:, 0], pts[:, 1]
+        scale = self.spacing ** 2
+        tol = 1e-9 * scale * scale
+        for attempt in range(2):
+            T = self.T
+            cr = ((x[T[:, 1]] - x[T[:, 0]]) * (y[T[:, 2]] - y[T[:, 0]])
+                  - (y[T[:, 1]] - y[T[:, 0]]) * (x[T[:, 2]] - x[T[:, 0]]))
+            if cr.min() <= 1e-6 * scale:
+                return None                               # a triangle folded over
+            det = self._incircle(x, y, *self.test)
+            bad = det >= -tol
+            if not bad.any():
+                return pts[self.jj] - pts[self.i], attempt > 0
+            if attempt == 1:
+                return None
+            if np.any(np.abs(det[bad]) <= tol):
+                return None                               # (nearly) co-circular: qhull
+            t, v = self.test_tv
+            if not self._lawson(x, y, list(zip(t[bad].tolist(), v[bad].tolist())), tol,
+                                max_flips or 20 * int(bad.sum()) + 50):
+                return None
+            self._derive()
+        return None
+
+    def _lawson(self, x, y, stack, tol, max_flips):
+        """Flip non-Delaunay edges until none is left on the stack; False if it takes
+        more than ``max_flips`` flips."""
+        simp, nb = self.simp, self.nb
+        x, y = x.tolist(), y.tolist()
+
+        def incircle(a, b, c, d):
+            ax, ay = x[a] - x[d], y[a] - y[d]
+            bx, by = x[b] - x[d], y[b] - y[d]
+            cx, cy = x[c] - x[d], y[c] - y[d]
+            return ((ax * ax + ay * ay) * (bx * cy - by * cx)
+                    - (bx * bx + by * by) * (ax * cy - ay * cx)
+                    + (cx * cx + cy * cy) * (ax * by - ay * bx))
+
+        flips = 0
+        while stack:
+            t, v = stack.pop()
+            t2 = int(nb[t, v])
+            if t2 < 0:
                 continue
-            g = f + (a, b)
-            sel = np.flatnonzero((g[:, 0] > -m[0]) & (g[:, 0] < 1 + m[0])
-                                 & (g[:, 1] > -m[1]) & (g[:, 1] < 1 + m[1]))
-            idx.append(sel)
-            shift.append(np.broadcast_to(np.array((a, b), float), (len(sel), 2)))
-    idx = np.concatenate(idx)
-    fs = f[idx] + np.concatenate(shift)
-    pts = fs @ H.T
-    simp = Delaunay(pts, qhull_options="Qt Qbb Qc").simplices
-    a = simp.astype(np.int64)
-    p, q = np.concatenate([a[:, 0], a[:, 1], a[:, 2]]), np.concatenate([a[:, 1], a[:, 2], a[:, 0]])
-    p, q = np.concatenate([p, q]), np.concatenate([q, p])
-    keep = p < n
-    m_all = len(pts)
-    key = np.unique(p[keep] * m_all + q[keep])   # an edge is shared by two triangles
-    i, jj = key // m_all, key % m_all             # sorted by i
-    rij = pts[jj] - pts[i]
-    j = idx[jj]
-    order = np.lexsort((j, i))
-    return i[order].astype(int), j[order].astype(int), rij[order]
+            p, q, r = int(simp[t, v]), int(simp[t, (v + 1) % 3]), int(simp[t, (v + 2) % 3])
+            w = [k for k in range(3) if simp[t2, k] != q and simp[t2, k] != r]
+            if len(w) != 1:
+                continue
+            w = w[0]
+            d = int(simp[t2, w])
+            if incircle(p, q, r, d) <= tol:
+                continue                                  # already Delaunay
+            flips += 1
+            if flips > max_flips:
+                return False
+            A, B = int(nb[t, (v + 1) % 3]), int(nb[t, (v + 2) % 3])
+            C, D = int(nb[t2, (w + 1) % 3]), int(nb[t2, (w + 2) % 3])
+            # quadrilateral p q d r (counterclockwise) -> triangles (p, q, d), (p, d, r)
+            simp[t] = (p, q, d)
+            nb[t] = (C, t2, B)
+            simp[t2] = (p, d, r)
+            nb[t2] = (D, t, A)
+            if A >= 0:
+                nb[A][nb[A] == t] = t2
+            if C >= 0:
+                nb[C][nb[C] == t2] = t
+            stack.extend([(t, 0), (t, 2), (t2, 0), (t2, 1)])
+        self.n_flips += flips
+        return True
+
+
+class Neighbors:
+    """Voronoi (= Delaunay) neighbours of successive frames of a trajectory.
+
+    The first frame is triangulated (scipy's qhull over the discs and a layer of their
+    periodic images); each later frame re-uses that triangulation if it is still the
+    Delaunay triangulation at the new positions (every triangle keeps its orientation and
+    every edge passes the in-circle test, vectorised: about 1.5 ms for 4,000 discs),
+    repairs it by Lawson edge flips where a few edges fail, and triangulates again only
+    if a triangle folded over or the repair does not converge.  The result is the same as
+    a fresh triangulation (tested), only cheaper.  ``reused`` is True when the topology
+    did not change; ``n_built``, ``n_reused``, ``n_repaired`` count the frames.
+
+    Parameters
+    ----------
+    reuse : bool
+        Re-check and re-use the previous triangulation (default); False triangulates
+        every frame.
+    """
+
+    def __init__(self, reuse=True):
+        self.reuse = bool(reuse)
+        self._tri = None
+        self.n_built = 0
+        self.n_reused = 0
+        self.n_repaired = 0
+        self.reused = False
+
+    def compute(self, atoms):
+        """Neighbours of ``atoms``; returns self (``i``, ``j``, ``rij``, ``reused``)."""
+        pos = np.asarray(atoms.positions[:, :2], float)
+        cell = Cell.from_atoms(atoms)
+        res = None
+        if self.reuse and self._tri is not None and self._tri.pbc == cell.pbc:
+            res = self._tri.update(pos, cell.matrix)
+        if res is None:
+            self._tri = _Triangulation(pos, cell.matrix, cell.pbc)
+            rij = self._tri.rij
+            self.n_built += 1
+            self.reused = False
+        else:
+            rij, changed = res
+            self.reused = not changed
+            if changed:
+                self.n_repaired += 1
+            else:
+                self.n_reused += 1
+        self.i, self.j, self.rij = self._tri.i, self._tri.j, rij
+        return self
 
 
 def _voronoi(atoms, min_facet):
@@ -142,11 +340,19 @@ def psi6(atoms, min_facet=0.0, backend="qhull"):
     """
     if _check_backend(backend, min_facet) == "qhull":
         i, _, rij = _qhull_neighbors(atoms)
-        return bond_average(i, np.exp(6j * np.arctan2(rij[:, 1], rij[:, 0])), len(atoms))
+        return bond_average(i, bond_psi6(rij), len(atoms))
     freud = require_freud()
     box, pts, alpha, _rot, nl = _voronoi(atoms, min_facet)
     hx = freud.order.Hexatic(k=6).compute((box, pts), neighbors=nl)
     return np.asarray(hx.particle_order, np.complex128) * np.exp(6j * alpha)
+
+
+def bond_psi6(rij):
+    """exp(6 i theta) of bond vectors (M, 2), as ((x + i y) / r)^6 (no trigonometry)."""
+    z = rij[:, 0] + 1j * rij[:, 1]
+    z2 = z * z
+    r2 = rij[:, 0] ** 2 + rij[:, 1] ** 2
+    return z2 * z2 * z2 / (r2 * r2 * r2)
 
 
 def bond_average(i, values, n):
