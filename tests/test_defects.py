@@ -83,10 +83,17 @@ def test_burgers_vector_is_the_57_bond_rotated_by_90_degrees():
     """Two constructions of b: the circuit, and the disclination dipole z x r_57."""
     at = cg.build.dislocation_dipole(60, 16, 0.93, 30.0, max_overlap=0.1)
     d = Defects().compute(at)
+    th0 = np.angle(d.psi6.mean()) / 6
+    a = np.linalg.norm(at.info["burgers_vectors"][0])
+    assert np.all(d.burgers_method == "circuit")
     for b, r in zip(d.burgers_vectors, d.r57):
         zr = np.array([-r[1], r[0]])
         c = np.dot(b, zr) / np.linalg.norm(b) / np.linalg.norm(zr)
         assert c > math.cos(math.radians(15))
+        # z x r_57 snapped to the nearest lattice vector is the circuit's b
+        k = round((math.atan2(zr[1], zr[0]) - th0) / (math.pi / 3))
+        snap = a * np.array([math.cos(th0 + k * math.pi / 3), math.sin(th0 + k * math.pi / 3)])
+        assert np.allclose(b, snap, atol=0.02 * a)
 
 
 def test_tracker_recovers_a_rigid_glide():

@@ -110,6 +110,7 @@ class Defects:
             self._dpos = np.zeros((0, 2))
             self._isolated = np.zeros(0, bool)
             self._r57 = np.zeros((0, 2))
+            self._method = np.zeros(0, "<U7")
             return
         from scipy.sparse import csr_matrix
         from scipy.sparse.csgraph import maximum_bipartite_matching
@@ -169,12 +170,21 @@ class Defects:
         # mapped: the circuit is ambiguous
         ambiguous = np.any(inside & (np.abs(x - k) > 0.4), axis=1)
         bad = (np.where(inside, lengths, 0.0).max(1) > 1.5 * a) | (cnt < 3) | ambiguous
-        S[bad] = np.nan                              # circuit not made of lattice bonds
+        isolated = ~np.any(inside & (z[ring] != 6), axis=1)
+        # an isolated pair whose circuit is too distorted to map (a core caught between
+        # two glide steps): b from the disclination dipole, z x r_57 snapped to the nearest
+        # lattice vector of the local orientation (the circuit's b where both are defined,
+        # tested)
+        dip = bad & isolated
+        kd = np.round((np.arctan2(r57[:, 1], r57[:, 0]) + np.pi / 2 - th0) / (np.pi / 3))
+        S = np.where(dip, -np.exp(1j * kd * (np.pi / 3)), S)
+        S[bad & ~isolated] = np.nan                  # circuit not made of lattice bonds
+        self._method = np.where(bad, np.where(isolated, "dipole", "none"), "circuit")
         self._S, self._th0 = S, th0
         self._bvec = self._burgers(th0)
         self._r57 = r57
         self._dpos = self._cell.wrap(self._pos[a5] + 0.5 * r57)
-        self._isolated = ~np.any(inside & (z[ring] != 6), axis=1)
+        self._isolated = isolated
 
     def _orientation(self):
         """Local lattice orientation th0 (rad) of every pair: phase of the mean psi6 of
@@ -228,9 +238,9 @@ class Defects:
 
     @property
     def burgers_vectors(self):
-        """(M, 2) Burgers vectors (length; NaN where the circuit is not made of lattice
-        bonds: a step longer than 1.5 spacings, or within 6 degrees of half-way between
-        two lattice directions)."""
+        """(M, 2) Burgers vectors (length; NaN for a pair in a cluster of defects whose
+        circuit is not made of lattice bonds: a step longer than 1.5 spacings, or within
+        6 degrees of half-way between two lattice directions; see ``burgers_method``)."""
         _need(self, "_z")
         return self._bvec.copy()
 
@@ -239,6 +249,13 @@ class Defects:
         """(M, 2) midpoints of the 5-7 bonds, wrapped into the cell (length)."""
         _need(self, "_z")
         return self._dpos.copy()
+
+    @property
+    def burgers_method(self):
+        """(M,) str: how b was found: ``"circuit"``, ``"dipole"`` (z x r_57 snapped to the
+        lattice, for an isolated pair whose circuit is too distorted) or ``"none"``."""
+        _need(self, "_z")
+        return self._method.copy()
 
     @property
     def isolated(self):
