@@ -6,6 +6,7 @@ short series), so that a sweep engine can call it point by point; the scripts lo
 points and keep each finished point in a JSON file of their output folder (written
 atomically), so that a stopped study loses at most the point it was running.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,16 +25,34 @@ from chiralgran.results import to_json
 #: it gives them (mu = 1, eps = 0.6, gamma_d = 1e-3, T_d = 1, dt = 0.01, no drag, N in
 #: 1,000-4,000), the library defaults otherwise (kt = 10); phi, grains and the
 #: preparation are not given by the paper
-POLY = dict(n=2000, phi=0.90, grains=8, seed=1, mu=1.0, eps=0.6, kt=10.0, zeta=0.0,
-            zeta_r=0.0, amplitude=1e-3, period=1.0, dt=0.01, periods=1000, sample=10,
-            min_distance=0.75, max_overlap=0.25)
+POLY = {
+    "n": 2000,
+    "phi": 0.90,
+    "grains": 8,
+    "seed": 1,
+    "mu": 1.0,
+    "eps": 0.6,
+    "kt": 10.0,
+    "zeta": 0.0,
+    "zeta_r": 0.0,
+    "amplitude": 1e-3,
+    "period": 1.0,
+    "dt": 0.01,
+    "periods": 1000,
+    "sample": 10,
+    "min_distance": 0.75,
+    "max_overlap": 0.25,
+}
 
 
 def parser(doc, name):
     """argparse parser with ``--out`` (a folder; default ``./<name>``)."""
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
-    ap.add_argument("--out", default=os.path.join(os.getcwd(), name),
-                    help="output folder (PNG, JSON); default ./%s" % name)
+    ap.add_argument(
+        "--out",
+        default=os.path.join(os.getcwd(), name),
+        help=f"output folder (PNG, JSON); default ./{name}",
+    )
     return ap
 
 
@@ -85,14 +104,31 @@ class PointStore:
 
 
 def build_polycrystal(n, phi, grains, seed, min_distance, max_overlap):
-    return cg.build.polycrystal(n, phi, grains, seed=seed, min_distance=min_distance,
-                                max_overlap=max_overlap)
+    return cg.build.polycrystal(
+        n, phi, grains, seed=seed, min_distance=min_distance, max_overlap=max_overlap
+    )
 
 
-def polycrystal_point(n=2000, phi=0.90, grains=8, seed=1, mu=1.0, eps=0.6, kt=10.0,
-                      zeta=0.0, zeta_r=0.0, amplitude=1e-3, period=1.0, dt=0.01,
-                      periods=1000, sample=10, min_distance=0.75, max_overlap=0.25,
-                      frames=None, steady_fraction=0.2):
+def polycrystal_point(
+    n=2000,
+    phi=0.90,
+    grains=8,
+    seed=1,
+    mu=1.0,
+    eps=0.6,
+    kt=10.0,
+    zeta=0.0,
+    zeta_r=0.0,
+    amplitude=1e-3,
+    period=1.0,
+    dt=0.01,
+    periods=1000,
+    sample=10,
+    min_distance=0.75,
+    max_overlap=0.25,
+    frames=None,
+    steady_fraction=0.2,
+):
     """Drive a polycrystal and follow its order: one parameter point.
 
     Returns
@@ -108,11 +144,10 @@ def polycrystal_point(n=2000, phi=0.90, grains=8, seed=1, mu=1.0, eps=0.6, kt=10
     t0 = time.time()
     atoms = build_polycrystal(n, phi, grains, seed, min_distance, max_overlap)
     worst = deepest_overlap(atoms)
-    atoms.calc = cg.ChiralGranular(kt=kt, mu=mu, eps=eps, zeta=zeta, zeta_r=zeta_r,
-                                   nthreads=1)
+    atoms.calc = cg.ChiralGranular(kt=kt, mu=mu, eps=eps, zeta=zeta, zeta_r=zeta_r, nthreads=1)
     drive = cg.OscillatoryShear(amplitude, period) if amplitude > 0 else None
     dyn = cg.DrivenDynamics(atoms, dt, drive=drive)
-    nsp = int(round(period / dt))
+    nsp = round(period / dt)
     d = Defects()
     rows = []
     spent = [0.0]
@@ -122,8 +157,9 @@ def polycrystal_point(n=2000, phi=0.90, grains=8, seed=1, mu=1.0, eps=0.6, kt=10
         ta = time.process_time()
         s = d.compute(atoms).summary()
         spent[0] += time.process_time() - ta
-        rows.append((dyn.time, s["n_defects"], s["n_dislocations"], s["psi6_mean_abs"],
-                     s["psi6_global"]))
+        rows.append(
+            (dyn.time, s["n_defects"], s["n_dislocations"], s["psi6_mean_abs"], s["psi6_global"])
+        )
         if frames is not None:
             f = atoms.copy()
             f.info.update(time=dyn.time, step=dyn.nsteps)
@@ -132,26 +168,33 @@ def polycrystal_point(n=2000, phi=0.90, grains=8, seed=1, mu=1.0, eps=0.6, kt=10
     dyn.attach(observe, interval=nsp * int(sample))
     dyn.run(nsp * int(periods))
     r = np.array(rows)
-    k = max(1, int(round(steady_fraction * len(r))))
+    k = max(1, round(steady_fraction * len(r)))
     tail = r[-k:]
     omega = float(((atoms.arrays["angles"] - th0) / dyn.time).mean()) if dyn.time else 0.0
     names = ("n_defects", "n_dislocations", "psi6_mean_abs", "psi6_global")
     return dict(
-        N=len(atoms), deepest_overlap=worst, t=r[:, 0],
+        N=len(atoms),
+        deepest_overlap=worst,
+        t=r[:, 0],
         **{nm: r[:, c + 1] for c, nm in enumerate(names)},
         start={nm: float(r[0, c + 1]) for c, nm in enumerate(names)},
         final={nm: float(r[-1, c + 1]) for c, nm in enumerate(names)},
-        steady={nm: [float(tail[:, c + 1].mean()), float(tail[:, c + 1].std())]
-                for c, nm in enumerate(names)},
-        Omega=omega, wall_s=time.time() - t0, analysis_s=spent[0],
-        reused=[d._neighbors.n_built, d._neighbors.n_reused, d._neighbors.n_repaired])
+        steady={
+            nm: [float(tail[:, c + 1].mean()), float(tail[:, c + 1].std())]
+            for c, nm in enumerate(names)
+        },
+        Omega=omega,
+        wall_s=time.time() - t0,
+        analysis_s=spent[0],
+        reused=[d._neighbors.n_built, d._neighbors.n_reused, d._neighbors.n_repaired],
+    )
 
 
 def spin_map_point(atoms, amplitude=1e-3, period=1.0, dt=0.01, equilibrate=50, average=100):
     """Per-disc emergent spin of ``atoms`` (calculator attached) from angles sampled once
     per period, and |psi6| at the end: returns (SpinMap, |psi6| (N,), positions)."""
     dyn = cg.DrivenDynamics(atoms, dt, drive=cg.OscillatoryShear(amplitude, period))
-    nsp = int(round(period / dt))
+    nsp = round(period / dt)
     dyn.run(nsp * int(equilibrate))
     th, ts = [], []
 

@@ -23,23 +23,36 @@ into ``--out`` (default ./fig4a_healing).  Run time on one core: series ~5 min, 
 
     nice -n 10 python examples/fig4a_healing.py --out docs/figures [--part map]
 """
+
 import os
 import time
 
 import numpy as np
-
 from _common import pyplot, save_figure
 from _crystal_runs import POLY, PointStore, parser, polycrystal_point, save_json
 
-SERIES = [dict(amplitude=1e-3, eps=0.6), dict(amplitude=1e-3, eps=0.0),
-          dict(amplitude=1e-2, eps=0.6), dict(amplitude=1e-2, eps=0.0)]
-LONG = dict(amplitude=1e-3, eps=0.6, periods=10000, sample=100)
+SERIES = [
+    {"amplitude": 1e-3, "eps": 0.6},
+    {"amplitude": 1e-3, "eps": 0.0},
+    {"amplitude": 1e-2, "eps": 0.6},
+    {"amplitude": 1e-2, "eps": 0.0},
+]
+LONG = {"amplitude": 1e-3, "eps": 0.6, "periods": 10000, "sample": 100}
 MAP_BASE = dict(POLY, n=1000, grains=4)
-MAP = ([dict(amplitude=a, eps=e) for a in (1e-3, 3e-3, 1e-2, 3e-2) for e in (0.6, 0.0)]
-       + [dict(amplitude=a, **o) for a in (1e-3, 1e-2)
-          for o in (dict(phi=0.88), dict(phi=0.92), dict(kt=100.0), dict(grains=8),
-                    dict(grains=2), dict(zeta=1.0, zeta_r=1.0), dict(min_distance=0.9),
-                    dict(period=10.0))])
+MAP = [{"amplitude": a, "eps": e} for a in (1e-3, 3e-3, 1e-2, 3e-2) for e in (0.6, 0.0)] + [
+    dict(amplitude=a, **o)
+    for a in (1e-3, 1e-2)
+    for o in (
+        {"phi": 0.88},
+        {"phi": 0.92},
+        {"kt": 100.0},
+        {"grains": 8},
+        {"grains": 2},
+        {"zeta": 1.0, "zeta_r": 1.0},
+        {"min_distance": 0.9},
+        {"period": 10.0},
+    )
+]
 SNAP_T = (0, 100, 300, 1000)
 
 
@@ -56,7 +69,7 @@ def run_series(store, out):
         if movie and not os.path.exists(os.path.join(out, "fig4a_healing.gif")):
             fr = []
             t0 = time.time()
-            res = polycrystal_point(**p, frames=fr)       # deterministic: same numbers
+            res = polycrystal_point(**p, frames=fr)  # deterministic: same numbers
             print(f"  {label(p)} (with frames): {time.time() - t0:.0f} s", flush=True)
             write_snapshots(fr, out)
             store.put(p, res)
@@ -68,22 +81,29 @@ def write_snapshots(frames, out):
     """psi6 snapshots (PNG panels data) and the GIF of the healing run."""
     import chiralgran.view
     from chiralgran.analysis import psi6
+
     snaps = {}
     for f in frames:
-        t = int(round(f.info["time"]))
+        t = round(f.info["time"])
         if t in SNAP_T:
-            snaps[t] = dict(x=f.positions[:, 0], y=f.positions[:, 1],
-                            psi6=np.abs(psi6(f)), cell=f.cell.array[:2, :2])
+            snaps[t] = {
+                "x": f.positions[:, 0],
+                "y": f.positions[:, 1],
+                "psi6": np.abs(psi6(f)),
+                "cell": f.cell.array[:2, :2],
+            }
     save_json(snaps, os.path.join(out, "fig4a_healing_snapshots.json"))
     gif = os.path.join(out, "fig4a_healing.gif")
-    chiralgran.view.save_animation(frames[::4], gif + ".tmp.gif", color="psi6", fps=6, dpi=45,
-                           vmin=0.0, vmax=1.0)
+    chiralgran.view.save_animation(
+        frames[::4], gif + ".tmp.gif", color="psi6", fps=6, dpi=45, vmin=0.0, vmax=1.0
+    )
     os.replace(gif + ".tmp.gif", gif)
 
 
 def figure(store, out):
     plt = pyplot()
     from _crystal_runs import load_json
+
     snaps = load_json(os.path.join(out, "fig4a_healing_snapshots.json"), {})
     fig = plt.figure(figsize=(13, 8))
     gs = fig.add_gridspec(2, 4)
@@ -130,8 +150,7 @@ def figure(store, out):
         yy = np.arange(len(rows))
         dpsi = [r["steady"]["psi6_mean_abs"][0] - r["start"]["psi6_mean_abs"] for _, r in rows]
         ratio = [r["steady"]["n_defects"][0] / r["start"]["n_defects"] for _, r in rows]
-        cols = ["C3" if "eps=0 " in lab + " " or lab.endswith("eps=0") else "C0"
-                for lab, _ in rows]
+        cols = ["C3" if "eps=0 " in lab + " " or lab.endswith("eps=0") else "C0" for lab, _ in rows]
         axs[0].barh(yy, dpsi, color=cols)
         axs[1].barh(yy, ratio, color=cols)
         axs[1].axvline(1.0, color="k", lw=0.6)
@@ -141,37 +160,62 @@ def figure(store, out):
         axs[0].set_xlabel("change of mean |psi6| over 10^3 T_d (last 20 %)")
         axs[1].set_xlabel("defects after / before")
         axs[0].invert_yaxis()
-        fig.suptitle("N = 1000, 4 grains, phi = 0.90, kt = 10, mu = 1 unless stated "
-                     "(blue eps = 0.6, red eps = 0)", fontsize=9)
+        fig.suptitle(
+            "N = 1000, 4 grains, phi = 0.90, kt = 10, mu = 1 unless stated "
+            "(blue eps = 0.6, red eps = 0)",
+            fontsize=9,
+        )
         save_figure(fig, os.path.join(out, "fig4a_healing_map.png"))
 
 
 def summary(store):
-    out = dict(scene=POLY, map_base=MAP_BASE, series=[], long=None, map=[])
+    out = {"scene": POLY, "map_base": MAP_BASE, "series": [], "long": None, "map": []}
     for s in SERIES:
         p = dict(POLY, **s)
         r = store.get(p)
         if r is not None:
-            out["series"].append(dict(params=s, N=r["N"], start=r["start"], final=r["final"],
-                                      steady=r["steady"], Omega=r["Omega"],
-                                      wall_s=r["wall_s"], deepest_overlap=r["deepest_overlap"]))
+            out["series"].append(
+                {
+                    "params": s,
+                    "N": r["N"],
+                    "start": r["start"],
+                    "final": r["final"],
+                    "steady": r["steady"],
+                    "Omega": r["Omega"],
+                    "wall_s": r["wall_s"],
+                    "deepest_overlap": r["deepest_overlap"],
+                }
+            )
     r = store.get(dict(POLY, **LONG))
     if r is not None:
-        out["long"] = dict(params=LONG, start=r["start"], final=r["final"], steady=r["steady"],
-                           t=r["t"], psi6_mean_abs=r["psi6_mean_abs"], n_defects=r["n_defects"],
-                           wall_s=r["wall_s"])
+        out["long"] = {
+            "params": LONG,
+            "start": r["start"],
+            "final": r["final"],
+            "steady": r["steady"],
+            "t": r["t"],
+            "psi6_mean_abs": r["psi6_mean_abs"],
+            "n_defects": r["n_defects"],
+            "wall_s": r["wall_s"],
+        }
     for m in MAP:
         r = store.get(dict(MAP_BASE, **m))
         if r is not None:
-            out["map"].append(dict(params=m, start=r["start"], steady=r["steady"],
-                                   Omega=r["Omega"], deepest_overlap=r["deepest_overlap"]))
+            out["map"].append(
+                {
+                    "params": m,
+                    "start": r["start"],
+                    "steady": r["steady"],
+                    "Omega": r["Omega"],
+                    "deepest_overlap": r["deepest_overlap"],
+                }
+            )
     return out
 
 
 def main():
     ap = parser(__doc__, "fig4a_healing")
-    ap.add_argument("--part", choices=("all", "series", "long", "map", "figure"),
-                    default="all")
+    ap.add_argument("--part", choices=("all", "series", "long", "map", "figure"), default="all")
     args = ap.parse_args()
     out = os.path.abspath(args.out)
     store = PointStore(os.path.join(out, "fig4a_healing_points.json"))
@@ -189,9 +233,11 @@ def main():
     res["wall_s_this_call"] = time.time() - t0
     save_json(res, os.path.join(out, "fig4a_healing.json"))
     for s in res["series"]:
-        print(f"{s['params']}: mean|psi6| {s['start']['psi6_mean_abs']:.4f} -> "
-              f"{s['final']['psi6_mean_abs']:.4f}, defects {s['start']['n_defects']:.0f} -> "
-              f"{s['final']['n_defects']:.0f}")
+        print(
+            f"{s['params']}: mean|psi6| {s['start']['psi6_mean_abs']:.4f} -> "
+            f"{s['final']['psi6_mean_abs']:.4f}, defects {s['start']['n_defects']:.0f} -> "
+            f"{s['final']['n_defects']:.0f}"
+        )
     print(f"wrote {out} ({time.time() - t0:.0f} s)")
 
 

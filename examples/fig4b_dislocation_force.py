@@ -26,31 +26,42 @@ Run time on one core: force ~8 min, glide ~8 min:
 
     nice -n 10 python examples/fig4b_dislocation_force.py --out docs/figures
 """
+
 import os
 import time
 
 import numpy as np
-
-import chiralgran as cg
 from _common import pyplot, save_figure
 from _crystal_runs import PointStore, parser, save_json
+
+import chiralgran as cg
 from chiralgran.analysis import Defects, DislocationTracker
 
-SCENE = dict(nx=100, ny=30, phi=0.92, eps=0.6, mu=1.0, kt=10.0, zeta=1.0, zeta_r=1.0,
-             amplitude=1e-3, period=1.0, dt=0.01, max_overlap=0.1)
+SCENE = {
+    "nx": 100,
+    "ny": 30,
+    "phi": 0.92,
+    "eps": 0.6,
+    "mu": 1.0,
+    "kt": 10.0,
+    "zeta": 1.0,
+    "zeta_r": 1.0,
+    "amplitude": 1e-3,
+    "period": 1.0,
+    "dt": 0.01,
+    "max_overlap": 0.1,
+}
 ANGLES = [float(a) for a in range(0, 180, 15)]
 FORCE_AMPS = (1e-3, 1e-2)
 GLIDE_ANGLES = (0.0, 45.0, 90.0, 135.0)
 GLIDE_AMPS = (1e-3, 3e-3, 1e-2, 3e-2)
 
 
-def _setup(angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude, period, dt,
-           max_overlap):
+def _setup(angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude, period, dt, max_overlap):
     atoms = cg.build.dislocation_dipole(nx, ny, phi, angle, max_overlap=max_overlap)
-    atoms.calc = cg.ChiralGranular(eps=eps, mu=mu, kt=kt, zeta=zeta, zeta_r=zeta_r,
-                                   nthreads=1)
+    atoms.calc = cg.ChiralGranular(eps=eps, mu=mu, kt=kt, zeta=zeta, zeta_r=zeta_r, nthreads=1)
     dyn = cg.DrivenDynamics(atoms, dt, drive=cg.OscillatoryShear(amplitude, period))
-    return atoms, dyn, int(round(period / dt))
+    return atoms, dyn, round(period / dt)
 
 
 def _dislocations(atoms, bref):
@@ -84,12 +95,28 @@ def _forces_on(c, p, bh):
     return tan, tot
 
 
-def force_point(angle, nx=100, ny=30, phi=0.92, eps=0.6, mu=1.0, kt=10.0, zeta=1.0,
-                zeta_r=1.0, amplitude=1e-3, period=1.0, dt=0.01, max_overlap=0.1,
-                equilibrate=20, cycles=10, series=False):
+def force_point(
+    angle,
+    nx=100,
+    ny=30,
+    phi=0.92,
+    eps=0.6,
+    mu=1.0,
+    kt=10.0,
+    zeta=1.0,
+    zeta_r=1.0,
+    amplitude=1e-3,
+    period=1.0,
+    dt=0.01,
+    max_overlap=0.1,
+    equilibrate=20,
+    cycles=10,
+    series=False,
+):
     """Cycle-averaged force on the sevenfold disc of each dislocation, projected on b."""
-    atoms, dyn, nsp = _setup(angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude,
-                             period, dt, max_overlap)
+    atoms, dyn, nsp = _setup(
+        angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude, period, dt, max_overlap
+    )
     bref = atoms.info["burgers_vectors"][0]
     dyn.run(nsp * equilibrate)
     per = {"+b": [], "-b": []}
@@ -111,33 +138,59 @@ def force_point(angle, nx=100, ny=30, phi=0.92, eps=0.6, mu=1.0, kt=10.0, zeta=1
                     if w == 0 and cyc == 0 and series:
                         ser.setdefault(nbr, np.zeros(nsp))[step] = v
         for w, name in enumerate(("+b", "-b")):
-            per[name].append(dict(tangential=sum(acc[w][0].values()),
-                                  total=sum(acc[w][1].values()),
-                                  neighbours={str(k): v for k, v in acc[w][0].items()}))
+            per[name].append(
+                {
+                    "tangential": sum(acc[w][0].values()),
+                    "total": sum(acc[w][1].values()),
+                    "neighbours": {str(k): v for k, v in acc[w][0].items()},
+                }
+            )
         if cyc == 0 and series:
-            one_cycle = dict(t=(np.arange(nsp) + 1) / nsp,
-                             f_t_b={str(k): v for k, v in ser.items()},
-                             mean={str(k): acc[0][0][k] for k in ser})
-    res = dict(angle=float(atoms.info["burgers_angle"]), N=len(atoms),
-               b=atoms.info["burgers_vectors"][0], cycles=per, one_cycle=one_cycle)
-    for name in per:
-        ft = np.array([c["tangential"] for c in per[name]])
-        fa = np.array([c["total"] for c in per[name]])
-        res[name] = dict(ft_mean=float(ft.mean()) if len(ft) else None,
-                         ft_sem=float(ft.std(ddof=1) / np.sqrt(len(ft))) if len(ft) > 1
-                         else None,
-                         f_mean=float(fa.mean()) if len(fa) else None,
-                         f_sem=float(fa.std(ddof=1) / np.sqrt(len(fa))) if len(fa) > 1
-                         else None, cycles=len(ft))
+            one_cycle = {
+                "t": (np.arange(nsp) + 1) / nsp,
+                "f_t_b": {str(k): v for k, v in ser.items()},
+                "mean": {str(k): acc[0][0][k] for k in ser},
+            }
+    res = {
+        "angle": float(atoms.info["burgers_angle"]),
+        "N": len(atoms),
+        "b": atoms.info["burgers_vectors"][0],
+        "cycles": per,
+        "one_cycle": one_cycle,
+    }
+    for name, cyc in per.items():
+        ft = np.array([c["tangential"] for c in cyc])
+        fa = np.array([c["total"] for c in cyc])
+        res[name] = {
+            "ft_mean": float(ft.mean()) if len(ft) else None,
+            "ft_sem": float(ft.std(ddof=1) / np.sqrt(len(ft))) if len(ft) > 1 else None,
+            "f_mean": float(fa.mean()) if len(fa) else None,
+            "f_sem": float(fa.std(ddof=1) / np.sqrt(len(fa))) if len(fa) > 1 else None,
+            "cycles": len(ft),
+        }
     return res
 
 
-def glide_point(angle, nx=100, ny=30, phi=0.92, eps=0.6, mu=1.0, kt=10.0, zeta=1.0,
-                zeta_r=1.0, amplitude=1e-3, period=1.0, dt=0.01, max_overlap=0.1,
-                periods=300):
+def glide_point(
+    angle,
+    nx=100,
+    ny=30,
+    phi=0.92,
+    eps=0.6,
+    mu=1.0,
+    kt=10.0,
+    zeta=1.0,
+    zeta_r=1.0,
+    amplitude=1e-3,
+    period=1.0,
+    dt=0.01,
+    max_overlap=0.1,
+    periods=300,
+):
     """Track the dipole's dislocations every period: glide velocities along b."""
-    atoms, dyn, nsp = _setup(angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude,
-                             period, dt, max_overlap)
+    atoms, dyn, nsp = _setup(
+        angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude, period, dt, max_overlap
+    )
     bref = atoms.info["burgers_vectors"][0]
     d = Defects()
     tr = DislocationTracker()
@@ -153,12 +206,25 @@ def glide_point(angle, nx=100, ny=30, phi=0.92, eps=0.6, mu=1.0, kt=10.0, zeta=1
     tracks = []
     for t in tr.as_arrays(min_length=max(3, periods // 3)):
         v = float(np.polyfit(t["t"], t["glide"], 1)[0])
-        tracks.append(dict(sign="+b" if t["b"] @ bref > 0 else "-b", v_glide=v,
-                           glide_total=float(t["glide"][-1]), climb_total=float(t["climb"][-1]),
-                           frames=len(t["t"]), t_end=float(t["t"][-1])))
-    return dict(angle=float(atoms.info["burgers_angle"]), N=len(atoms), tracks=tracks,
-                n_defects_start=int(counts[0]), n_defects_end=int(counts[-1]),
-                n_defects_max=int(max(counts)), spacing=float(atoms.info["lattice_spacing"]))
+        tracks.append(
+            {
+                "sign": "+b" if t["b"] @ bref > 0 else "-b",
+                "v_glide": v,
+                "glide_total": float(t["glide"][-1]),
+                "climb_total": float(t["climb"][-1]),
+                "frames": len(t["t"]),
+                "t_end": float(t["t"][-1]),
+            }
+        )
+    return {
+        "angle": float(atoms.info["burgers_angle"]),
+        "N": len(atoms),
+        "tracks": tracks,
+        "n_defects_start": int(counts[0]),
+        "n_defects_end": int(counts[-1]),
+        "n_defects_max": int(max(counts)),
+        "spacing": float(atoms.info["lattice_spacing"]),
+    }
 
 
 def figure(store, out):
@@ -173,8 +239,15 @@ def figure(store, out):
             x = [r["angle"] % 180 for r in pts]
             y = np.array([r[name]["ft_mean"] for r in pts]) / amp
             e = np.array([r[name]["ft_sem"] or 0 for r in pts]) / amp
-            axs[0].errorbar(x, y, e, fmt=mk, color=col, mfc="none" if name == "-b" else col,
-                            label=f"gamma_d={amp:g}, dislocation {name}")
+            axs[0].errorbar(
+                x,
+                y,
+                e,
+                fmt=mk,
+                color=col,
+                mfc="none" if name == "-b" else col,
+                label=f"gamma_d={amp:g}, dislocation {name}",
+            )
     axs[0].axhline(0, color="k", lw=0.6)
     axs[0].set_xlabel("b_phi (degrees)")
     axs[0].set_ylabel("<f_t . b/|b|> on the sevenfold disc / gamma_d")
@@ -186,10 +259,14 @@ def figure(store, out):
             if r is None:
                 continue
             for t in r["tracks"]:
-                axs[1].plot(a % 180 + (3 if t["sign"] == "-b" else -3),
-                            t["v_glide"] / r["spacing"], mk, color="C%d" % GLIDE_AMPS.index(amp),
-                            mfc="none" if t["sign"] == "-b" else None)
-        axs[1].plot([], [], mk, color="C%d" % GLIDE_AMPS.index(amp), label=f"gamma_d={amp:g}")
+                axs[1].plot(
+                    a % 180 + (3 if t["sign"] == "-b" else -3),
+                    t["v_glide"] / r["spacing"],
+                    mk,
+                    color=f"C{GLIDE_AMPS.index(amp)}",
+                    mfc="none" if t["sign"] == "-b" else None,
+                )
+        axs[1].plot([], [], mk, color=f"C{GLIDE_AMPS.index(amp)}", label=f"gamma_d={amp:g}")
     axs[1].axhline(0, color="k", lw=0.6)
     axs[1].set_xlabel("b_phi (degrees)")
     axs[1].set_ylabel("glide velocity along b (spacings / T_d)")
@@ -203,23 +280,24 @@ def figure(store, out):
             continue
         oc = r["one_cycle"]
         for k, (nbr, v) in enumerate(oc["f_t_b"].items()):
-            ax.plot(oc["t"], v, color="C%d" % k, lw=1)
-            ax.axhline(oc["mean"][nbr], color="C%d" % k, ls="--", lw=0.8)
+            ax.plot(oc["t"], v, color=f"C{k}", lw=1)
+            ax.axhline(oc["mean"][nbr], color=f"C{k}", ls="--", lw=0.8)
         ax.set_xlabel("t / T_d (one cycle)")
         ax.set_ylabel("f_t . b/|b| per neighbour")
-        ax.set_title(f"b_phi = {r['angle']:.0f} deg, gamma_d = 1e-2 (dashed: cycle means)",
-                     fontsize=9)
+        ax.set_title(
+            f"b_phi = {r['angle']:.0f} deg, gamma_d = 1e-2 (dashed: cycle means)", fontsize=9
+        )
     save_figure(fig, os.path.join(out, "fig4b_dislocation_force.png"))
 
 
 def summary(store):
-    res = dict(scene=SCENE, force={}, glide={})
+    res = {"scene": SCENE, "force": {}, "glide": {}}
     for amp in FORCE_AMPS:
         rows = []
         for a in ANGLES:
             r = store.get(dict(SCENE, angle=a, amplitude=amp))
             if r is not None:
-                rows.append(dict(angle=r["angle"], plus=r["+b"], minus=r["-b"]))
+                rows.append({"angle": r["angle"], "plus": r["+b"], "minus": r["-b"]})
         res["force"][f"{amp:g}"] = rows
     for amp in GLIDE_AMPS:
         rows = []
@@ -244,25 +322,32 @@ def main():
     t0 = time.time()
     if args.part in ("all", "force"):
         for a in (0.0, 30.0):
-            store.run(force_point, dict(SCENE, angle=a, amplitude=1e-2, series=True),
-                      f"series {a:g}")
+            store.run(
+                force_point, dict(SCENE, angle=a, amplitude=1e-2, series=True), f"series {a:g}"
+            )
         for amp in FORCE_AMPS:
             for a in ANGLES:
-                store.run(force_point, dict(SCENE, angle=a, amplitude=amp),
-                          f"force {a:g} deg gd={amp:g}")
+                store.run(
+                    force_point, dict(SCENE, angle=a, amplitude=amp), f"force {a:g} deg gd={amp:g}"
+                )
     if args.part in ("all", "glide"):
         for amp in GLIDE_AMPS:
             for a in GLIDE_ANGLES:
-                store.run(glide_point, dict(SCENE, angle=a, amplitude=amp, periods=300),
-                          f"glide {a:g} deg gd={amp:g}")
+                store.run(
+                    glide_point,
+                    dict(SCENE, angle=a, amplitude=amp, periods=300),
+                    f"glide {a:g} deg gd={amp:g}",
+                )
     figure(store, out)
     res = summary(store)
     res["wall_s_this_call"] = time.time() - t0
     save_json(res, os.path.join(out, "fig4b_dislocation_force.json"))
     for amp, rows in res["force"].items():
         for r in rows:
-            print(f"gd={amp} b_phi={r['angle']:6.1f}: <f_t.b> = {r['plus']['ft_mean']:+.3e} "
-                  f"(+b) {r['minus']['ft_mean']:+.3e} (-b)")
+            print(
+                f"gd={amp} b_phi={r['angle']:6.1f}: <f_t.b> = {r['plus']['ft_mean']:+.3e} "
+                f"(+b) {r['minus']['ft_mean']:+.3e} (-b)"
+            )
     print(f"wrote {out} ({time.time() - t0:.0f} s)")
 
 

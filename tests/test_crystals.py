@@ -1,5 +1,6 @@
 """Builders of crystals with defects (chiralgran.build.crystals) and the direction of the
 polycrystal effects under the drive (SM "Polycrystalline systems", "Stability")."""
+
 import math
 
 import numpy as np
@@ -11,8 +12,9 @@ from chiralgran.checks import deepest_overlap
 
 
 def _phi(atoms):
-    return float(np.pi * np.sum(atoms.arrays["radii"] ** 2) / abs(np.linalg.det(
-        atoms.cell.array[:2, :2])))
+    return float(
+        np.pi * np.sum(atoms.arrays["radii"] ** 2) / abs(np.linalg.det(atoms.cell.array[:2, :2]))
+    )
 
 
 @pytest.fixture(scope="module")
@@ -24,9 +26,8 @@ def test_polycrystal_is_deterministic_at_phi_and_relaxed(small_poly):
     again = cg.build.polycrystal(300, 0.85, 3, seed=7)
     other = cg.build.polycrystal(300, 0.85, 3, seed=8)
     assert np.array_equal(small_poly.positions, again.positions)
-    assert len(other) != len(small_poly) or not np.allclose(other.positions,
-                                                            small_poly.positions)
-    assert abs(len(small_poly) - 300) <= 0.1 * 300          # "about n": a few removed
+    assert len(other) != len(small_poly) or not np.allclose(other.positions, small_poly.positions)
+    assert abs(len(small_poly) - 300) <= 0.1 * 300  # "about n": a few removed
     assert _phi(small_poly) == pytest.approx(0.85, rel=1e-12)
     assert deepest_overlap(small_poly) <= 0.05
     assert set(np.unique(small_poly.arrays["grain"])) == {0, 1, 2}
@@ -53,20 +54,29 @@ def test_a_dense_polycrystal_cannot_meet_five_percent():
         cg.build.polycrystal(300, 0.92, 3, seed=7)
 
 
-@pytest.mark.parametrize("call, match", [
-    (lambda: cg.build.polycrystal(300, 0.85, 0), "grains must be >= 1"),
-    (lambda: cg.build.polycrystal(300, 0.97, 3), "phi must be in"),
-    (lambda: cg.build.polycrystal(300, 0.0, 3), "phi must be in"),
-    (lambda: cg.build.polycrystal(300, float("nan"), 3), "phi must be in"),
-    (lambda: cg.build.polycrystal(10, 0.85, 3), "too few discs"),
-    (lambda: cg.build.circular_grain(16, 16, 0.85, 40.0, 10.0), "does not fit the cell"),
-    (lambda: cg.build.circular_grain(16, 16, 0.85, 5.0, float("inf")),
-     "misorientation must be a finite"),
-    (lambda: cg.build.dislocation_dipole(40, 16, 0.92, float("nan")),
-     "burgers_angle must be a finite"),
-    (lambda: cg.build.dislocation_dipole(40, 16, 0.92, 0.0, separation=1.0),
-     "separation must be between"),
-])
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: cg.build.polycrystal(300, 0.85, 0), "grains must be >= 1"),
+        (lambda: cg.build.polycrystal(300, 0.97, 3), "phi must be in"),
+        (lambda: cg.build.polycrystal(300, 0.0, 3), "phi must be in"),
+        (lambda: cg.build.polycrystal(300, float("nan"), 3), "phi must be in"),
+        (lambda: cg.build.polycrystal(10, 0.85, 3), "too few discs"),
+        (lambda: cg.build.circular_grain(16, 16, 0.85, 40.0, 10.0), "does not fit the cell"),
+        (
+            lambda: cg.build.circular_grain(16, 16, 0.85, 5.0, float("inf")),
+            "misorientation must be a finite",
+        ),
+        (
+            lambda: cg.build.dislocation_dipole(40, 16, 0.92, float("nan")),
+            "burgers_angle must be a finite",
+        ),
+        (
+            lambda: cg.build.dislocation_dipole(40, 16, 0.92, 0.0, separation=1.0),
+            "separation must be between",
+        ),
+    ],
+)
 def test_bad_arguments_raise_with_the_reason(call, match):
     with pytest.raises(ValueError, match=match):
         call()
@@ -81,7 +91,7 @@ def test_circular_grain_is_rotated_by_the_misorientation(mis):
     outer = p[r > at.info["grain_radius"] + 4.0]
     assert math.degrees(np.angle(inner.mean()) / 6) == pytest.approx(mis, abs=1.0)
     assert abs(math.degrees(np.angle(outer.mean()) / 6)) < 0.5
-    assert Defects().compute(at).n_defects > 0           # the boundary is seen
+    assert Defects().compute(at).n_defects > 0  # the boundary is seen
     assert deepest_overlap(at) <= 0.05
 
 

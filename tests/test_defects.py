@@ -1,4 +1,5 @@
 """Defect analysis (chiralgran.analysis.defects, .order backends, .spin)."""
+
 import math
 
 import numpy as np
@@ -53,19 +54,19 @@ def test_driven_lattice_stays_uniform_and_defect_free_in_the_sheared_cell():
 
     dyn.attach(check, interval=7)
     dyn.run(100)
-    assert max(abs(x) for x in seen) > 0.3 * 1e-2 * at.cell.array[1, 1]   # tilted
+    assert max(abs(x) for x in seen) > 0.3 * 1e-2 * at.cell.array[1, 1]  # tilted
 
 
 def test_qhull_and_freud_give_the_same_neighbours():
     pytest.importorskip("freud")
     at = cg.build.polycrystal(400, 0.85, 4, seed=3)
     H = at.cell.array.copy()
-    H[1, 0] += 0.37 * H[0, 0]                  # a Lees-Edwards tilted cell
+    H[1, 0] += 0.37 * H[0, 0]  # a Lees-Edwards tilted cell
     at.set_cell(H, scale_atoms=True)
     i1, j1, r1 = voronoi_neighbors(at)
     i2, j2, r2 = voronoi_neighbors(at, backend="freud")
     assert np.array_equal(i1, i2) and np.array_equal(j1, j2)
-    assert np.allclose(r1, r2, atol=1e-4)              # freud works in single precision
+    assert np.allclose(r1, r2, atol=1e-4)  # freud works in single precision
     assert np.allclose(psi6(at), psi6(at, backend="freud"), atol=1e-4)
     assert np.array_equal(coordination(at), coordination(at, backend="freud"))
 
@@ -153,4 +154,4 @@ def test_incremental_analysis_equals_a_fresh_one_along_a_trajectory():
     dyn.attach(check, interval=50)
     dyn.run(50 * 40)
     nb = inc._neighbors
-    assert nb.n_reused + nb.n_repaired > 0 and nb.n_repaired > 0   # both paths were taken
+    assert nb.n_reused + nb.n_repaired > 0 and nb.n_repaired > 0  # both paths were taken

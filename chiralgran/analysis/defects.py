@@ -274,9 +274,9 @@ class Defects:
         """Dict of numbers: n_defects, n5, n7, n_dislocations, mean |psi6|."""
         z = _need(self, "_z")
         return {"n_defects": self.n_defects, "n5": int(np.count_nonzero(z < 6)),
-                    "n7": int(np.count_nonzero(z > 6)), "n_dislocations": self.n_dislocations,
-                    "psi6_mean_abs": float(np.abs(self._psi6).mean()),
-                    "psi6_global": float(abs(self._psi6.mean()))}
+                "n7": int(np.count_nonzero(z > 6)), "n_dislocations": self.n_dislocations,
+                "psi6_mean_abs": float(np.abs(self._psi6).mean()),
+                "psi6_global": float(abs(self._psi6.mean()))}
 
 
 def defects(atoms, min_facet=0.0):

@@ -118,7 +118,7 @@ class SpinMap:
         for name, m in (("above", f >= threshold), ("below", f < threshold)):
             sel = w[m]
             out[name] = {"n": int(m.sum()), "mean": float(sel.mean()) if len(sel) else np.nan,
-                             "std": float(sel.std()) if len(sel) else np.nan}
+                         "std": float(sel.std()) if len(sel) else np.nan}
         return out
 
     def grid(self, cell, bins=16):
