@@ -1,0 +1,221 @@
+"""SM "Stability": a polycrystal heals at small mu(1-eps) and proliferates defects at large
+mu(1-eps); the steady mean |psi6| against mu(1-eps) for mu = 1 ... 4 at eps = 0.6 (paper:
+a transition near mu(1-eps) = 1.1; at mu = 4, Ko ~ 1.6 G).
+
+Each point is :func:`stability_point` (one parameter point -> dict of numbers; a sweep
+engine can call it directly): a polycrystal of about 1,000 discs (4 grains, phi = 0.90,
+kt = 10, no drag) driven 10^3 periods, mean |psi6| averaged over the last 20 % of the
+samples.  mu = 1, 1.5, 2, 2.5, 2.75, 3, 3.25, 3.5, 4 with three seeds at gamma_d = 1e-2
+(where the polycrystal evolves within 10^3 periods, fig4a_healing.py) and one seed at the
+paper's gamma_d = 1e-3.  The transition is located where the seed-averaged steady
+|psi6| crosses half-way between its mu = 1 and mu = 4 values (error from resampling the
+seeds).  Also Ko / G of the perfect lattice at mu = 4, eps = 0.6 (8x8, the default
+protocol, modes e2 and e3).
+
+Writes sm_stability.png and .json into ``--out`` (default ./sm_stability); finished points
+are kept in sm_stability_points.json.  ~15 min on one core:
+
+    nice -n 10 python examples/sm_stability.py --out docs/figures
+"""
+
+import os
+import time
+
+import numpy as np
+from _common import pyplot, save_figure
+from _crystal_runs import POLY, PointStore, parser, polycrystal_point, save_json
+
+import chiralgran as cg
+
+MUS = (1.0, 1.5, 2.0, 2.5, 2.75, 3.0, 3.25, 3.5, 4.0)
+SEEDS = (1, 2, 3)
+BASE = dict(POLY, n=1000, grains=4, eps=0.6)
+
+
+def stability_point(
+    mu,
+    eps=0.6,
+    seed=1,
+    amplitude=1e-2,
+    n=1000,
+    grains=4,
+    phi=0.90,
+    kt=10.0,
+    periods=1000,
+    sample=10,
+):
+    """One point of the stability sweep: dict with ``mu_minus`` = mu(1-eps), the steady
+    mean |psi6| (mean, std over the last 20 % of the samples), defect counts and the
+    psi6 series."""
+    p = dict(
+        BASE,
+        mu=mu,
+        eps=eps,
+        seed=seed,
+        amplitude=amplitude,
+        n=n,
+        grains=grains,
+        phi=phi,
+        kt=kt,
+        periods=periods,
+        sample=sample,
+    )
+    r = polycrystal_point(**p)
+    return {
+        "mu": mu,
+        "eps": eps,
+        "mu_minus": mu * (1 - eps),
+        "seed": seed,
+        "amplitude": amplitude,
+        "N": r["N"],
+        "psi6_steady": r["steady"]["psi6_mean_abs"][0],
+        "psi6_steady_std": r["steady"]["psi6_mean_abs"][1],
+        "psi6_start": r["start"]["psi6_mean_abs"],
+        "defects_start": r["start"]["n_defects"],
+        "defects_steady": r["steady"]["n_defects"][0],
+        "t": r["t"],
+        "psi6": r["psi6_mean_abs"],
+        "wall_s": r["wall_s"],
+    }
+
+
+def lattice_Ko(mu=4.0, eps=0.6):
+    """Ko / G of the 8x8 lattice at (mu, eps) with the default protocol, shear modes."""
+    from chiralgran.defaults import MODULI_SCENE as S
+
+    atoms = cg.build.lattice_scene(8, 8, phi=S["phi"], eps=eps, mu=mu, kt=S["kt"])
+    et = cg.measure.ElasticTensor(
+        amplitude=S["amplitude"],
+        period=S["period"],
+        dt=S["dt"],
+        step=S["step"],
+        nsteps=S["nsteps"],
+        relax=S["relax"],
+        average=S["average"],
+        equilibrate=S["equilibrate"],
+        modes=(2, 3),
+    ).compute(atoms)
+    return {
+        "mu": mu,
+        "eps": eps,
+        "G": et.G,
+        "Ko": et.moduli["Ko"],
+        "Ko_over_G": et.Ko_over_G,
+        "Ko_over_G_err": et.Ko_over_G_err,
+        "predicted": mu * (1 - eps),
+    }
+
+
+def transition(rows, rng_seed=0, nboot=400):
+    """mu(1-eps) where the seed-mean steady |psi6| crosses half-way between the ends;
+    (value, bootstrap std)."""
+    mus = sorted({r["mu_minus"] for r in rows})
+    by = {m: [r["psi6_steady"] for r in rows if r["mu_minus"] == m] for m in mus}
+
+    def cross(means):
+        lo, hi = means[0], means[-1]
+        half = 0.5 * (lo + hi)
+        for k in range(len(means) - 1):
+            a, b = means[k], means[k + 1]
+            if (a - half) * (b - half) <= 0 and a != b:
+                return mus[k] + (half - a) / (b - a) * (mus[k + 1] - mus[k])
+        return np.nan
+
+    x = cross([np.mean(by[m]) for m in mus])
+    rng = np.random.default_rng(rng_seed)
+    boot = [cross([np.mean(rng.choice(by[m], len(by[m]))) for m in mus]) for _ in range(nboot)]
+    boot = np.array(boot)
+    return float(x), float(np.nanstd(boot))
+
+
+def main():
+    ap = parser(__doc__, "sm_stability")
+    ap.add_argument("--part", choices=("all", "sweep", "paper", "lattice", "figure"), default="all")
+    args = ap.parse_args()
+    out = os.path.abspath(args.out)
+    store = PointStore(os.path.join(out, "sm_stability_points.json"))
+    t0 = time.time()
+    if args.part in ("all", "lattice"):
+        store.run(lattice_Ko, {"mu": 4.0, "eps": 0.6}, "lattice Ko at mu = 4")
+    if args.part in ("all", "sweep"):
+        for seed in SEEDS:
+            for mu in MUS:
+                store.run(
+                    stability_point,
+                    {"mu": mu, "seed": seed, "amplitude": 1e-2},
+                    f"mu={mu:g} seed={seed} gd=1e-2",
+                )
+    if args.part in ("all", "paper"):
+        for mu in MUS:
+            store.run(
+                stability_point,
+                {"mu": mu, "seed": 1, "amplitude": 1e-3},
+                f"mu={mu:g} seed=1 gd=1e-3",
+            )
+    res = {"base": BASE, "mus": MUS, "seeds": SEEDS}
+    ko = store.get({"mu": 4.0, "eps": 0.6})
+    res["lattice_mu4"] = ko
+    plt = pyplot()
+    fig, axs = plt.subplots(1, 2, figsize=(12, 4.2))
+    for amp, seeds, col in ((1e-2, SEEDS, "C0"), (1e-3, (1,), "C3")):
+        rows = [store.get({"mu": mu, "seed": s, "amplitude": amp}) for s in seeds for mu in MUS]
+        rows = [r for r in rows if r is not None]
+        if not rows:
+            continue
+        for r in rows:
+            if r["seed"] == 1 and r["mu"] in (1.0, 2.0, 2.75, 3.5, 4.0):
+                axs[0].plot(
+                    r["t"],
+                    r["psi6"],
+                    color=col,
+                    alpha=0.3 + 0.7 * r["mu"] / 4,
+                    lw=1,
+                    label=f"gd={amp:g}, mu(1-eps)={r['mu_minus']:.2f}",
+                )
+        mm = sorted({r["mu_minus"] for r in rows})
+        mean = [np.mean([r["psi6_steady"] for r in rows if r["mu_minus"] == m]) for m in mm]
+        err = [np.std([r["psi6_steady"] for r in rows if r["mu_minus"] == m]) for m in mm]
+        axs[1].errorbar(
+            mm,
+            mean,
+            err,
+            fmt="o-",
+            color=col,
+            capsize=3,
+            label=f"gamma_d = {amp:g} ({len(seeds)} seed{'s' * (len(seeds) > 1)})",
+        )
+        start = np.mean([r["psi6_start"] for r in rows])
+        axs[1].axhline(start, color=col, ls=":", lw=0.8)
+        key = f"{amp:g}"
+        res[key] = {
+            "rows": [{k: r[k] for k in r if k not in ("t", "psi6")} for r in rows],
+            "psi6_start": start,
+        }
+        if len(seeds) > 1:
+            x, e = transition(rows)
+            res[key]["transition"] = [x, e]
+            axs[1].axvline(x, color=col, lw=0.8)
+            axs[1].axvspan(x - e, x + e, color=col, alpha=0.15)
+    axs[1].axvline(1.1, color="k", ls="--", lw=0.8, label="paper: 1.1")
+    axs[0].set_xlabel("t / T_d")
+    axs[0].set_ylabel("mean |psi6|")
+    axs[0].legend(fontsize=6)
+    axs[1].set_xlabel("mu (1 - eps)")
+    axs[1].set_ylabel("steady mean |psi6| (dotted: initial)")
+    axs[1].legend(fontsize=7)
+    save_figure(fig, os.path.join(out, "sm_stability.png"))
+    res["wall_s_this_call"] = time.time() - t0
+    save_json(res, os.path.join(out, "sm_stability.json"))
+    for k in ("0.01", "0.001"):
+        if k in res and "transition" in res[k]:
+            print(
+                f"gamma_d = {k}: transition at mu(1-eps) = {res[k]['transition'][0]:.3f} "
+                f"+- {res[k]['transition'][1]:.3f}"
+            )
+    if ko:
+        print(f"lattice mu = 4: Ko/G = {ko['Ko_over_G']:.3f} (mu(1-eps) = 1.6)")
+    print(f"wrote {out} ({time.time() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
