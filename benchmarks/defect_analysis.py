@@ -1,0 +1,171 @@
+"""Cost of the defect analysis and of the healing run with the analysis attached.
+
+1. One 4,000-disc polycrystal frame (phi = 0.90, 16 grains): psi6 + coordination through
+   freud (``freud.locality.Voronoi`` + ``freud.order.Hexatic``), through scipy's qhull
+   (``psi6(..., backend="qhull")``), the full ``Defects`` analysis from scratch (qhull,
+   5-7 matching, Burgers circuits), and ``Defects`` on the next frame of a driven run when
+   the previous triangulation is re-used (still Delaunay) or repaired by edge flips.  CPU
+   times (``time.process_time``), median of repeats, the variants interleaved.
+2. The healing run (the same polycrystal, mu = 1, eps = 0.6, gamma_d = 1e-3 and 1e-2,
+   T_d = 1, dt = 0.01, 1,000 periods): two copies from the same state, one with
+   ``Defects`` attached every period and one without, advanced in alternating chunks of
+   20 periods, so that both see the same machine load; CPU and wall time of each, and the
+   cost per particle-step.
+
+Writes defect_analysis.json into ``--out`` (default ./benchmarks_out; the committed
+numbers are in benchmarks/results/).  ~6 min on one core:
+
+    nice -n 10 python benchmarks/defect_analysis.py --out benchmarks/results
+"""
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+import chiralgran as cg
+from chiralgran.analysis import Defects, psi6, voronoi_neighbors
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples"))
+from _crystal_runs import save_json  # noqa: E402
+
+
+def cpu(fn, repeats):
+    out = []
+    for _ in range(repeats):
+        t = time.process_time()
+        fn()
+        out.append(time.process_time() - t)
+    return out
+
+
+def frame_costs(repeats=15):
+    atoms = cg.build.polycrystal(4000, 0.90, 16, seed=2, max_overlap=0.25)
+    n = len(atoms)
+
+    def freud_psi6():
+        voronoi_neighbors(atoms, backend="freud")
+        psi6(atoms, backend="freud")
+
+    def qhull_psi6():
+        psi6(atoms)
+
+    def fresh():
+        Defects(reuse=False).compute(atoms)
+
+    # frames of a driven run: one unchanged topology (re-use), one with a few flips
+    atoms.calc = cg.ChiralGranular(eps=0.6, nthreads=1)
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-2, 1.0))
+    frames = []
+    for _ in range(40):
+        dyn.run(100)
+        frames.append(atoms.copy())
+    probe = Defects()
+    kinds = []
+    probe.compute(frames[0])
+    for f in frames[1:]:
+        before = (probe._neighbors.n_reused, probe._neighbors.n_repaired)
+        probe.compute(f)
+        after = (probe._neighbors.n_reused, probe._neighbors.n_repaired)
+        kinds.append("reused" if after[0] > before[0] else
+                     "repaired" if after[1] > before[1] else "built")
+    pairs = {}
+    for k in ("reused", "repaired"):
+        idx = [i for i, x in enumerate(kinds) if x == k]
+        if idx:
+            pairs[k] = (frames[idx[0]], frames[idx[0] + 1])
+
+    def incremental(kind):
+        prev, cur = pairs[kind]
+
+        # prime on the previous frame before every timed call: each call does the same work
+        def timed():
+            d2 = Defects()
+            d2.compute(prev)
+            t = time.process_time()
+            d2.compute(cur)
+            return time.process_time() - t
+
+        return [timed() for _ in range(repeats)]
+
+    res = {"N": n, "repeats": repeats}
+    variants = {"freud_psi6_coordination": freud_psi6, "qhull_psi6": qhull_psi6,
+                "defects_fresh": fresh}
+    times = {k: [] for k in variants}
+    for _ in range(repeats):                       # interleaved
+        for k, fn in variants.items():
+            times[k] += cpu(fn, 1)
+    for k, v in times.items():
+        res[k + "_ms"] = 1e3 * float(np.median(v))
+    for k in pairs:
+        res[f"defects_{k}_ms"] = 1e3 * float(np.median(incremental(k)))
+    res["frame_kinds_gd1e-2"] = {k: kinds.count(k) for k in ("reused", "repaired", "built")}
+    return res
+
+
+def healing(amplitude, periods=1000, chunk=20):
+    base = cg.build.polycrystal(4000, 0.90, 16, seed=2, max_overlap=0.25)
+    runs = {}
+    for name in ("plain", "analysed"):
+        a = base.copy()
+        a.calc = cg.ChiralGranular(eps=0.6, nthreads=1)
+        dyn = cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(amplitude, 1.0))
+        runs[name] = dict(atoms=a, dyn=dyn, cpu=0.0, wall=0.0)
+    d = Defects()
+    an = runs["analysed"]
+    spent = [0.0]
+
+    def observe():
+        t = time.process_time()
+        d.compute(an["atoms"])
+        spent[0] += time.process_time() - t
+
+    an["dyn"].attach(observe, interval=100)
+    for _ in range(periods // chunk):
+        for name in ("plain", "analysed"):
+            r = runs[name]
+            t, w = time.process_time(), time.perf_counter()
+            r["dyn"].run(100 * chunk)
+            r["cpu"] += time.process_time() - t
+            r["wall"] += time.perf_counter() - w
+    n = len(base)
+    steps = 100 * periods
+    nb = d._neighbors
+    out = {"amplitude": amplitude, "N": n, "periods": periods, "steps": steps,
+           "frames": nb.n_built + nb.n_reused + nb.n_repaired, "built": nb.n_built,
+           "reused": nb.n_reused, "repaired": nb.n_repaired, "analysis_cpu_s": spent[0]}
+    for name, r in runs.items():
+        out[f"{name}_cpu_s"] = r["cpu"]
+        out[f"{name}_wall_s"] = r["wall"]
+        out[f"{name}_us_per_particle_step"] = 1e6 * r["cpu"] / (n * steps)
+    out["slowdown_cpu"] = runs["analysed"]["cpu"] / runs["plain"]["cpu"] - 1.0
+    out["slowdown_wall"] = runs["analysed"]["wall"] / runs["plain"]["wall"] - 1.0
+    out["final"] = Defects().compute(an["atoms"]).summary()
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=os.path.join(os.getcwd(), "benchmarks_out"))
+    ap.add_argument("--periods", type=int, default=1000)
+    args = ap.parse_args()
+    t0 = time.time()
+    res = {"frame": frame_costs()}
+    print("frame:", res["frame"], flush=True)
+    res["healing"] = [healing(a, args.periods) for a in (1e-3, 1e-2)]
+    for h in res["healing"]:
+        print(f"healing gd={h['amplitude']:g}: plain {h['plain_cpu_s']:.1f} s, analysed "
+              f"{h['analysed_cpu_s']:.1f} s (analysis {h['analysis_cpu_s']:.1f} s), slowdown "
+              f"{100 * h['slowdown_cpu']:.1f} % CPU / {100 * h['slowdown_wall']:.1f} % wall, "
+              f"{h['plain_us_per_particle_step']:.3f} us per particle-step; frames "
+              f"built/reused/repaired {h['built']}/{h['reused']}/{h['repaired']}", flush=True)
+    res["wall_s"] = time.time() - t0
+    path = os.path.join(os.path.abspath(args.out), "defect_analysis.json")
+    save_json(res, path)
+    print(f"wrote {path} ({res['wall_s']:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
