@@ -29,7 +29,7 @@ import chiralgran as cg
 from chiralgran.analysis import Defects, psi6, voronoi_neighbors
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples"))
-from _crystal_runs import save_json  # noqa: E402
+from _crystal_runs import save_json
 
 
 def cpu(fn, repeats):
@@ -112,7 +112,7 @@ def healing(amplitude, periods=1000, chunk=20):
         a = base.copy()
         a.calc = cg.ChiralGranular(eps=0.6, nthreads=1)
         dyn = cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(amplitude, 1.0))
-        runs[name] = dict(atoms=a, dyn=dyn, cpu=0.0, wall=0.0)
+        runs[name] = {"atoms": a, "dyn": dyn, "cpu": 0.0, "wall": 0.0}
     d = Defects()
     an = runs["analysed"]
     spent = [0.0]
