@@ -122,3 +122,48 @@ def test_both_relaxations_converge_below_the_target(optimizer):
     assert worst <= 0.05
     at.calc = cg.ChiralGranular(kn=1.0, kt=0.0, zeta_n=0.0, zeta_t=0.0, mu=0.0)
     assert np.linalg.norm(at.get_forces()[:, :2], axis=1).max() < 1e-4
+
+
+def _driven_poly(mu, eps=0.6, amplitude=1e-2, periods=300, n=400, seed=3, grains=4):
+    at = cg.build.polycrystal(n, 0.90, grains, seed=seed, max_overlap=0.25)
+    at.calc = cg.ChiralGranular(mu=mu, eps=eps)
+    dyn = cg.DrivenDynamics(at, 0.01, drive=cg.OscillatoryShear(amplitude, 1.0))
+    d = Defects()
+    rows = []
+    dyn.attach(lambda: rows.append((np.abs(d.compute(at).psi6).mean(), d.n_defects)),
+               interval=1000)
+    dyn.run(100 * periods)
+    r = np.array(rows)
+    return r[0], r[-len(r) // 5:].mean(0)
+
+
+def test_small_polycrystal_stays_ordered_at_mu1_and_proliferates_defects_at_mu4():
+    """SM "Stability", CI size (400 discs, gamma_d = 1e-2, 300 T_d): at mu(1-eps) = 0.4 the
+    order and the defect count stay near their start; at mu(1-eps) = 1.6 defects
+    proliferate and mean |psi6| falls.  (That mean |psi6| *rises* at mu = 1 needs a larger
+    sample and longer run: test_polycrystal_heals_validate.)"""
+    s1, e1 = _driven_poly(1.0)
+    s4, e4 = _driven_poly(4.0)
+    assert np.allclose(s1, s4)                               # same start
+    assert e1[0] > s1[0] - 0.03 and e1[1] < 1.5 * s1[1]
+    assert e4[0] < s4[0] - 0.15 and e4[1] > 3 * s4[1]
+
+
+def test_chirality_keeps_the_polycrystal_ordered_under_a_strong_drive():
+    """gamma_d = 3e-2: the achiral packing (eps = 0, mu(1-eps) = 1) disorders, the chiral
+    one (eps = 0.6, mu(1-eps) = 0.4) does not (fig4a_healing.py map)."""
+    _, ch = _driven_poly(1.0, eps=0.6, amplitude=3e-2)
+    start, ac = _driven_poly(1.0, eps=0.0, amplitude=3e-2)
+    assert ch[0] > start[0] - 0.05 and ac[0] < start[0] - 0.2
+    assert ac[1] > 3 * ch[1]
+
+
+@pytest.mark.validate
+def test_polycrystal_heals_validate():
+    """Fig. 4a at the drive where it appears within 10^3 T_d (gamma_d = 1e-2; at the paper's
+    1e-3 nothing changes in 10^3 T_d, docs/validation.md): ~1,900 discs, 8 grains: mean
+    |psi6| rises and the defects fall by a third with eps = 0.6, not with eps = 0."""
+    s, e = _driven_poly(1.0, amplitude=1e-2, periods=1000, n=2000, seed=1, grains=8)
+    s0, e0 = _driven_poly(1.0, eps=0.0, amplitude=1e-2, periods=1000, n=2000, seed=1, grains=8)
+    assert e[0] > s[0] + 0.015 and e[1] < 0.7 * s[1]
+    assert e0[0] < s0[0] and e0[1] > s0[1]
