@@ -56,8 +56,9 @@ MAP = [{"amplitude": a, "eps": e} for a in (1e-3, 3e-3, 1e-2, 3e-2) for e in (0.
 SNAP_T = (0, 100, 300, 1000)
 
 
-def label(p):
-    keys = [k for k in p if k not in ("amplitude", "eps") and POLY.get(k) != p[k]]
+def label(p, base=None):
+    base = POLY if base is None else base
+    keys = [k for k in p if k not in ("amplitude", "eps") and base.get(k) != p[k]]
     extra = ", ".join(f"{k}={p[k]:g}" for k in keys if k not in ("n", "periods", "sample"))
     return f"gd={p['amplitude']:g} eps={p['eps']:g}" + (f" {extra}" if extra else "")
 
@@ -144,7 +145,7 @@ def figure(store, out):
         p = dict(MAP_BASE, **m)
         r = store.get(p)
         if r is not None:
-            rows.append((label(p), r))
+            rows.append((label(p, MAP_BASE), r))
     if rows:
         fig, axs = plt.subplots(1, 2, figsize=(13, 0.28 * len(rows) + 1.5), sharey=True)
         yy = np.arange(len(rows))
@@ -227,7 +228,7 @@ def main():
     if args.part in ("all", "map"):
         for m in MAP:
             p = dict(MAP_BASE, **m)
-            store.run(polycrystal_point, p, label(p))
+            store.run(polycrystal_point, p, label(p, MAP_BASE))
     figure(store, out)
     res = summary(store)
     res["wall_s_this_call"] = time.time() - t0

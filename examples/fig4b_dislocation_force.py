@@ -227,6 +227,11 @@ def glide_point(
     }
 
 
+def initial_tracks(r):
+    """The tracks of the two dislocations built into the dipole (started at t = 0)."""
+    return [t for t in r["tracks"] if abs(t["t_end"] - (t["frames"] - 1)) < 0.5]
+
+
 def figure(store, out):
     plt = pyplot()
     fig, axs = plt.subplots(1, 3, figsize=(15, 4.2))
@@ -258,10 +263,10 @@ def figure(store, out):
             r = store.get(dict(SCENE, angle=a, amplitude=amp, periods=300))
             if r is None:
                 continue
-            for t in r["tracks"]:
+            for t in initial_tracks(r):
                 axs[1].plot(
-                    a % 180 + (3 if t["sign"] == "-b" else -3),
-                    t["v_glide"] / r["spacing"],
+                    a % 180 + (3 if t["sign"] == "-b" else -3) + 1.5 * GLIDE_AMPS.index(amp),
+                    t["glide_total"] / r["spacing"],
                     mk,
                     color=f"C{GLIDE_AMPS.index(amp)}",
                     mfc="none" if t["sign"] == "-b" else None,
@@ -269,10 +274,9 @@ def figure(store, out):
         axs[1].plot([], [], mk, color=f"C{GLIDE_AMPS.index(amp)}", label=f"gamma_d={amp:g}")
     axs[1].axhline(0, color="k", lw=0.6)
     axs[1].set_xlabel("b_phi (degrees)")
-    axs[1].set_ylabel("glide velocity along b (spacings / T_d)")
-    axs[1].set_yscale("symlog", linthresh=1e-4)
+    axs[1].set_ylabel("glide along b of the two dislocations (spacings)")
     axs[1].legend(fontsize=7)
-    axs[1].set_title("measured glide (filled +b, open -b)", fontsize=9)
+    axs[1].set_title("displacement along b in 300 T_d (filled +b, open -b)", fontsize=9)
     r = store.get(dict(SCENE, angle=0.0, amplitude=1e-3, series=True))
     for a, ax in ((0.0, axs[2]),):
         r = store.get(dict(SCENE, angle=a, amplitude=1e-2, series=True))
@@ -304,7 +308,7 @@ def summary(store):
         for a in GLIDE_ANGLES:
             r = store.get(dict(SCENE, angle=a, amplitude=amp, periods=300))
             if r is not None:
-                rows.append(r)
+                rows.append(dict(r, initial=initial_tracks(r)))
         res["glide"][f"{amp:g}"] = rows
     for a in (0.0, 30.0):
         r = store.get(dict(SCENE, angle=a, amplitude=1e-2, series=True))
