@@ -6,14 +6,15 @@ Each point is :func:`stability_point` (one parameter point -> dict of numbers; a
 engine can call it directly): a polycrystal of about 1,000 discs (4 grains, phi = 0.90,
 kt = 10, no drag) driven 10^3 periods, mean |psi6| averaged over the last 20 % of the
 samples.  mu = 1, 1.5, 2, 2.5, 2.75, 3, 3.25, 3.5, 4 with three seeds at gamma_d = 1e-2
-(where the polycrystal evolves within 10^3 periods, fig4a_healing.py) and one seed at the
-paper's gamma_d = 1e-3.  The transition is located where the seed-averaged steady
+(where the polycrystal evolves within 10^3 periods, fig4a_healing.py), one seed at the
+paper's gamma_d = 1e-3, and three seeds at gamma_d = 1e-3 with kt = 100 (the SM's upper
+kt, at which the lattice at mu = 4 has the paper's Ko = 1.6 G).  The transition is located where the seed-averaged steady
 |psi6| crosses half-way between its mu = 1 and mu = 4 values (error from resampling the
 seeds).  Also Ko / G of the perfect lattice at mu = 4, eps = 0.6 (8x8, the default
-protocol, modes e2 and e3).
+protocol, modes e2 and e3) at kt = 10 and 100.
 
 Writes sm_stability.png and .json into ``--out`` (default ./sm_stability); finished points
-are kept in sm_stability_points.json.  ~15 min on one core:
+are kept in sm_stability_points.json.  ~25 min on one core:
 
     nice -n 10 python examples/sm_stability.py --out docs/figures
 """
@@ -79,11 +80,12 @@ def stability_point(
     }
 
 
-def lattice_Ko(mu=4.0, eps=0.6):
+def lattice_Ko(mu=4.0, eps=0.6, kt=None):
     """Ko / G of the 8x8 lattice at (mu, eps) with the default protocol, shear modes."""
     from chiralgran.defaults import MODULI_SCENE as S
 
-    atoms = cg.build.lattice_scene(8, 8, phi=S["phi"], eps=eps, mu=mu, kt=S["kt"])
+    kt = S["kt"] if kt is None else kt
+    atoms = cg.build.lattice_scene(8, 8, phi=S["phi"], eps=eps, mu=mu, kt=kt)
     et = cg.measure.ElasticTensor(
         amplitude=S["amplitude"],
         period=S["period"],
@@ -98,6 +100,7 @@ def lattice_Ko(mu=4.0, eps=0.6):
     return {
         "mu": mu,
         "eps": eps,
+        "kt": kt,
         "G": et.G,
         "Ko": et.moduli["Ko"],
         "Ko_over_G": et.Ko_over_G,
@@ -128,72 +131,62 @@ def transition(rows, rng_seed=0, nboot=400):
     return float(x), float(np.nanstd(boot))
 
 
+#: the sweeps: (name, amplitude, kt, seeds); kt = 100 is where the lattice at mu = 4 has
+#: the paper's Ko ~ 1.6 G (at kt = 10 its contacts never slide: Ko = 0)
+SWEEPS = (("gd=1e-2, kt=10", 1e-2, 10.0, SEEDS), ("gd=1e-3, kt=10", 1e-3, 10.0, (1,)),
+          ("gd=1e-3, kt=100", 1e-3, 100.0, SEEDS))
+
+
+def point_key(mu, seed, amplitude, kt):
+    k = {"mu": mu, "seed": seed, "amplitude": amplitude}
+    if kt != 10.0:
+        k["kt"] = kt
+    return k
+
+
 def main():
     ap = parser(__doc__, "sm_stability")
-    ap.add_argument("--part", choices=("all", "sweep", "paper", "lattice", "figure"), default="all")
+    ap.add_argument("--part", choices=("all", "lattice", "sweeps", "figure"), default="all")
     args = ap.parse_args()
     out = os.path.abspath(args.out)
     store = PointStore(os.path.join(out, "sm_stability_points.json"))
     t0 = time.time()
     if args.part in ("all", "lattice"):
-        store.run(lattice_Ko, {"mu": 4.0, "eps": 0.6}, "lattice Ko at mu = 4")
-    if args.part in ("all", "sweep"):
-        for seed in SEEDS:
-            for mu in MUS:
-                store.run(
-                    stability_point,
-                    {"mu": mu, "seed": seed, "amplitude": 1e-2},
-                    f"mu={mu:g} seed={seed} gd=1e-2",
-                )
-    if args.part in ("all", "paper"):
-        for mu in MUS:
-            store.run(
-                stability_point,
-                {"mu": mu, "seed": 1, "amplitude": 1e-3},
-                f"mu={mu:g} seed=1 gd=1e-3",
-            )
-    res = {"base": BASE, "mus": MUS, "seeds": SEEDS}
-    ko = store.get({"mu": 4.0, "eps": 0.6})
-    res["lattice_mu4"] = ko
+        store.run(lattice_Ko, {"mu": 4.0, "eps": 0.6}, "lattice Ko at mu = 4, kt = 10")
+        store.run(lattice_Ko, {"mu": 4.0, "eps": 0.6, "kt": 100.0}, "lattice, kt = 100")
+    if args.part in ("all", "sweeps"):
+        for name, amp, kt, seeds in SWEEPS:
+            for seed in seeds:
+                for mu in MUS:
+                    store.run(stability_point, point_key(mu, seed, amp, kt),
+                              f"mu={mu:g} seed={seed} {name}")
+    res = {"base": BASE, "mus": MUS, "seeds": SEEDS,
+           "lattice_mu4": {"kt=10": store.get({"mu": 4.0, "eps": 0.6}),
+                           "kt=100": store.get({"mu": 4.0, "eps": 0.6, "kt": 100.0})}}
     plt = pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(12, 4.2))
-    for amp, seeds, col in ((1e-2, SEEDS, "C0"), (1e-3, (1,), "C3")):
-        rows = [store.get({"mu": mu, "seed": s, "amplitude": amp}) for s in seeds for mu in MUS]
+    for (name, amp, kt, seeds), col in zip(SWEEPS, ("C0", "C3", "C2")):
+        rows = [store.get(point_key(mu, s, amp, kt)) for s in seeds for mu in MUS]
         rows = [r for r in rows if r is not None]
         if not rows:
             continue
         for r in rows:
-            if r["seed"] == 1 and r["mu"] in (1.0, 2.0, 2.75, 3.5, 4.0):
-                axs[0].plot(
-                    r["t"],
-                    r["psi6"],
-                    color=col,
-                    alpha=0.3 + 0.7 * r["mu"] / 4,
-                    lw=1,
-                    label=f"gd={amp:g}, mu(1-eps)={r['mu_minus']:.2f}",
-                )
+            if r["seed"] == 1 and r["mu"] in (1.0, 2.75, 4.0):
+                axs[0].plot(r["t"], r["psi6"], color=col, alpha=0.3 + 0.7 * r["mu"] / 4, lw=1,
+                            label=f"{name}, mu(1-eps)={r['mu_minus']:.2f}")
         mm = sorted({r["mu_minus"] for r in rows})
         mean = [np.mean([r["psi6_steady"] for r in rows if r["mu_minus"] == m]) for m in mm]
         err = [np.std([r["psi6_steady"] for r in rows if r["mu_minus"] == m]) for m in mm]
-        axs[1].errorbar(
-            mm,
-            mean,
-            err,
-            fmt="o-",
-            color=col,
-            capsize=3,
-            label=f"gamma_d = {amp:g} ({len(seeds)} seed{'s' * (len(seeds) > 1)})",
-        )
+        ns = len({r["seed"] for r in rows})
+        axs[1].errorbar(mm, mean, err, fmt="o-", color=col, capsize=3,
+                        label=f"{name} ({ns} seed{'s' * (ns > 1)})")
         start = np.mean([r["psi6_start"] for r in rows])
         axs[1].axhline(start, color=col, ls=":", lw=0.8)
-        key = f"{amp:g}"
-        res[key] = {
-            "rows": [{k: r[k] for k in r if k not in ("t", "psi6")} for r in rows],
-            "psi6_start": start,
-        }
-        if len(seeds) > 1:
+        res[name] = {"rows": [{k: r[k] for k in r if k not in ("t", "psi6")} for r in rows],
+                     "psi6_start": start}
+        if ns > 1 and min(mean) < start - 0.05:
             x, e = transition(rows)
-            res[key]["transition"] = [x, e]
+            res[name]["transition"] = [x, e]
             axs[1].axvline(x, color=col, lw=0.8)
             axs[1].axvspan(x - e, x + e, color=col, alpha=0.15)
     axs[1].axvline(1.1, color="k", ls="--", lw=0.8, label="paper: 1.1")
@@ -206,14 +199,13 @@ def main():
     save_figure(fig, os.path.join(out, "sm_stability.png"))
     res["wall_s_this_call"] = time.time() - t0
     save_json(res, os.path.join(out, "sm_stability.json"))
-    for k in ("0.01", "0.001"):
-        if k in res and "transition" in res[k]:
-            print(
-                f"gamma_d = {k}: transition at mu(1-eps) = {res[k]['transition'][0]:.3f} "
-                f"+- {res[k]['transition'][1]:.3f}"
-            )
-    if ko:
-        print(f"lattice mu = 4: Ko/G = {ko['Ko_over_G']:.3f} (mu(1-eps) = 1.6)")
+    for name, *_ in SWEEPS:
+        if name in res and "transition" in res[name]:
+            x, e = res[name]["transition"]
+            print(f"{name}: transition at mu(1-eps) = {x:.3f} +- {e:.3f}")
+    for k, ko in res["lattice_mu4"].items():
+        if ko:
+            print(f"lattice mu = 4, {k}: Ko/G = {ko['Ko_over_G']:.3f} (mu(1-eps) = 1.6)")
     print(f"wrote {out} ({time.time() - t0:.0f} s)")
 
 
