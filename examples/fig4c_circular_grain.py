@@ -4,14 +4,14 @@ both signs of the misorientation (both signs of the boundary's Burgers vectors).
 Scene: ``cg.build.circular_grain`` - a 64 x 64 triangular crystal (4,096 discs, bonds
 along x) at phi = 0.90 with a circular grain of radius 15 (about 210 discs) rotated by
 +10 or -10 degrees; mu = 1, eps = 0.6, kt = 10, no drag, SLLOD oscillatory shear T_d = 1,
-dt = 0.01, 10^3 periods at gamma_d = 1e-3 (the paper's) and 1e-2, with the achiral
-control eps = 0 at 1e-2.  Every 10 periods the grain is the set of discs whose lattice
+dt = 0.01, 10^3 periods at gamma_d = 1e-3 (the paper's) and 1e-2, each with the
+achiral control eps = 0.  Every 10 periods the grain is the set of discs whose lattice
 orientation (phase of psi6 / 6) is closer to the grain's than to the host's; its area,
 centre, orientation and the principal axes of its second-moment tensor (aspect ratio,
 angle of the long axis to x) are recorded.
 
 Writes fig4c_circular_grain.png and .json into ``--out`` (default ./fig4c_circular_grain);
-finished runs are kept in fig4c_circular_grain_points.json.  ~10 min on one core:
+finished runs are kept in fig4c_circular_grain_points.json.  ~12 min on one core:
 
     nice -n 10 python examples/fig4c_circular_grain.py --out docs/figures
 """
@@ -45,7 +45,7 @@ SCENE = {
 }
 RUNS = [
     {"misorientation": m, "amplitude": a, "eps": e}
-    for a, e in ((1e-3, 0.6), (1e-2, 0.6), (1e-2, 0.0))
+    for a, e in ((1e-3, 0.6), (1e-3, 0.0), (1e-2, 0.6), (1e-2, 0.0))
     for m in (10.0, -10.0)
 ]
 
