@@ -6,8 +6,10 @@ Scene: a polycrystal of about 1,000 discs (4 grains, phi = 0.90, seed 1), mu = 1
 kt = 10, no drag, SLLOD oscillatory shear gamma_d = 1e-3, T_d = 1, dt = 0.01.
 
 * tensor at eps = 0.6: ``ElasticTensor`` with relax = average = 20 T_d after every step
-  (the SM uses 10-100 T_d for polycrystals), equilibrate 100 T_d, 4 steps of 1e-6, all
-  four modes; its linearity report.
+  (the SM uses 10-100 T_d for polycrystals), equilibrate 100 T_d, 4 steps of 1e-4 (the
+  SM's size; with 1e-6, the default scene's, the response drowns in the polycrystal's own
+  stress fluctuations and fails the linearity check), all four modes; its linearity
+  report.
 * Ko and G against eps = 0 ... 0.9 (shear modes only).  Paper: Ko > 0 and non-monotonic
   in eps.
 * spin map: angles sampled once per period over 100 periods (after 50): Omega_i, its
@@ -41,7 +43,7 @@ SCENE = {
     "period": 1.0,
     "dt": 0.01,
 }
-PROTOCOL = {"step": 1e-6, "nsteps": 4, "relax": 20, "average": 20, "equilibrate": 100}
+PROTOCOL = {"step": 1e-4, "nsteps": 4, "relax": 20, "average": 20, "equilibrate": 100}
 EPS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
 
