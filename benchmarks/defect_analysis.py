@@ -46,8 +46,12 @@ def frame_costs(repeats=15):
     n = len(atoms)
 
     def freud_psi6():
-        voronoi_neighbors(atoms, backend="freud")
+        # one freud.locality.Voronoi + freud.order.Hexatic (coordination is a count of
+        # the same neighbour list)
         psi6(atoms, backend="freud")
+
+    def freud_voronoi():
+        voronoi_neighbors(atoms, backend="freud")
 
     def qhull_psi6():
         psi6(atoms)
@@ -91,8 +95,8 @@ def frame_costs(repeats=15):
         return [timed() for _ in range(repeats)]
 
     res = {"N": n, "repeats": repeats}
-    variants = {"freud_psi6_coordination": freud_psi6, "qhull_psi6": qhull_psi6,
-                "defects_fresh": fresh}
+    variants = {"freud_psi6": freud_psi6, "freud_voronoi": freud_voronoi,
+                "qhull_psi6": qhull_psi6, "defects_fresh": fresh}
     times = {k: [] for k in variants}
     for _ in range(repeats):                       # interleaved
         for k, fn in variants.items():
@@ -150,19 +154,29 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(os.getcwd(), "benchmarks_out"))
     ap.add_argument("--periods", type=int, default=1000)
+    ap.add_argument("--part", choices=("all", "frame", "healing"), default="all",
+                    help="run one part and merge it into an existing defect_analysis.json")
     args = ap.parse_args()
     t0 = time.time()
-    res = {"frame": frame_costs()}
-    print("frame:", res["frame"], flush=True)
-    res["healing"] = [healing(a, args.periods) for a in (1e-3, 1e-2)]
-    for h in res["healing"]:
+    path = os.path.join(os.path.abspath(args.out), "defect_analysis.json")
+    res = {}
+    if args.part != "all" and os.path.exists(path):
+        import json
+        with open(path) as fh:
+            res = json.load(fh)
+    res["load_average"] = os.getloadavg()
+    if args.part in ("all", "frame"):
+        res["frame"] = frame_costs()
+        print("frame:", res["frame"], flush=True)
+    if args.part in ("all", "healing"):
+        res["healing"] = [healing(a, args.periods) for a in (1e-3, 1e-2)]
+    for h in res.get("healing", []):
         print(f"healing gd={h['amplitude']:g}: plain {h['plain_cpu_s']:.1f} s, analysed "
               f"{h['analysed_cpu_s']:.1f} s (analysis {h['analysis_cpu_s']:.1f} s), slowdown "
               f"{100 * h['slowdown_cpu']:.1f} % CPU / {100 * h['slowdown_wall']:.1f} % wall, "
               f"{h['plain_us_per_particle_step']:.3f} us per particle-step; frames "
               f"built/reused/repaired {h['built']}/{h['reused']}/{h['repaired']}", flush=True)
-    res["wall_s"] = time.time() - t0
-    path = os.path.join(os.path.abspath(args.out), "defect_analysis.json")
+    res[f"wall_s_{args.part}"] = time.time() - t0
     save_json(res, path)
     print(f"wrote {path} ({res['wall_s']:.0f} s)")
 
