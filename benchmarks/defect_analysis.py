@@ -7,13 +7,14 @@
    the previous triangulation is re-used (still Delaunay) or repaired by edge flips.  CPU
    times (``time.process_time``), median of repeats, the variants interleaved.
 2. The healing run (the same polycrystal, mu = 1, eps = 0.6, gamma_d = 1e-3 and 1e-2,
-   T_d = 1, dt = 0.01, 1,000 periods): two copies from the same state, one with
-   ``Defects`` attached every period and one without, advanced in alternating chunks of
-   20 periods, so that both see the same machine load; CPU and wall time of each, and the
-   cost per particle-step.
+   T_d = 1, dt = 0.01, 1,000 periods): three copies from the same state - without an
+   observer, with an empty observer every period (the library's cost of stopping the
+   compiled loop and pulling the state into the atoms), with ``Defects`` every period -
+   advanced in alternating chunks of 20 periods, so that all see the same machine load;
+   CPU and wall time of each, and the cost per particle-step.
 
 Writes defect_analysis.json into ``--out`` (default ./benchmarks_out; the committed
-numbers are in benchmarks/results/).  ~6 min on one core:
+numbers are in benchmarks/results/).  ~8 min on one core:
 
     nice -n 10 python benchmarks/defect_analysis.py --out benchmarks/results
 """
@@ -112,7 +113,7 @@ def frame_costs(repeats=15):
 def healing(amplitude, periods=1000, chunk=20):
     base = cg.build.polycrystal(4000, 0.90, 16, seed=2, max_overlap=0.25)
     runs = {}
-    for name in ("plain", "analysed"):
+    for name in ("plain", "observer", "analysed"):
         a = base.copy()
         a.calc = cg.ChiralGranular(eps=0.6, nthreads=1)
         dyn = cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(amplitude, 1.0))
@@ -127,8 +128,10 @@ def healing(amplitude, periods=1000, chunk=20):
         spent[0] += time.process_time() - t
 
     an["dyn"].attach(observe, interval=100)
+    # the library's own cost of calling any observer every period (state pulled into atoms)
+    runs["observer"]["dyn"].attach(lambda: None, interval=100)
     for _ in range(periods // chunk):
-        for name in ("plain", "analysed"):
+        for name in ("plain", "observer", "analysed"):
             r = runs[name]
             t, w = time.process_time(), time.perf_counter()
             r["dyn"].run(100 * chunk)
@@ -146,6 +149,8 @@ def healing(amplitude, periods=1000, chunk=20):
         out[f"{name}_us_per_particle_step"] = 1e6 * r["cpu"] / (n * steps)
     out["slowdown_cpu"] = runs["analysed"]["cpu"] / runs["plain"]["cpu"] - 1.0
     out["slowdown_wall"] = runs["analysed"]["wall"] / runs["plain"]["wall"] - 1.0
+    out["observer_overhead_cpu"] = runs["observer"]["cpu"] / runs["plain"]["cpu"] - 1.0
+    out["analysis_ms_per_frame"] = 1e3 * spent[0] / max(out["frames"], 1)
     out["final"] = Defects().compute(an["atoms"]).summary()
     return out
 
@@ -171,7 +176,8 @@ def main():
     if args.part in ("all", "healing"):
         res["healing"] = [healing(a, args.periods) for a in (1e-3, 1e-2)]
     for h in res.get("healing", []):
-        print(f"healing gd={h['amplitude']:g}: plain {h['plain_cpu_s']:.1f} s, analysed "
+        print(f"healing gd={h['amplitude']:g}: plain {h['plain_cpu_s']:.1f} s, empty observer "
+              f"{h['observer_cpu_s']:.1f} s, analysed "
               f"{h['analysed_cpu_s']:.1f} s (analysis {h['analysis_cpu_s']:.1f} s), slowdown "
               f"{100 * h['slowdown_cpu']:.1f} % CPU / {100 * h['slowdown_wall']:.1f} % wall, "
               f"{h['plain_us_per_particle_step']:.3f} us per particle-step; frames "

@@ -80,22 +80,26 @@ class Defects:
             z = np.bincount(i, minlength=n)
         else:
             z = self._z
-        self._psi6 = bond_average(i, bond_psi6(rij), n)
+        start = np.concatenate([[0], np.cumsum(z)])
+        self._psi6 = _psi6_sorted(i, rij, z, start, n)
         self._z = z
         self._cell = Cell.from_atoms(atoms)
         self._pos = np.asarray(atoms.positions[:, :2], float).copy()
-        start = np.concatenate([[0], np.cumsum(z)])
         self._nl = (i, j, rij, start)
         # lattice spacing of a triangular crystal at this density (length of b)
         self._spacing = float(np.sqrt(2.0 * self._cell.area / (np.sqrt(3.0) * n)))
-        if same:
-            # same topology: same pairs and Burgers vectors; the cores moved with the discs
-            # same topology: same 5-7 pairs; circuits again at the new positions
+        if not same:
+            self._match()
+        # Burgers circuits and core positions are computed when first asked for
+        self._circuits_done = False
+        return self
+
+    def _need_circuits(self):
+        _need(self, "_z")
+        if not self._circuits_done:
             if len(self._pairs):
                 self._circuits(self._pairs)
-        else:
-            self._match()
-        return self
+            self._circuits_done = True
 
     # ---------------------------------------------------------------- dislocations
     def _match(self):
@@ -105,12 +109,7 @@ class Defects:
         p5, p7 = i[sel], j[sel]
         if len(p5) == 0:
             self._pairs = np.zeros((0, 2), int)
-            self._k57 = np.zeros(0, int)
-            self._bvec = np.zeros((0, 2))
-            self._dpos = np.zeros((0, 2))
-            self._isolated = np.zeros(0, bool)
-            self._r57 = np.zeros((0, 2))
-            self._method = np.zeros(0, "<U7")
+            self._empty_circuits()
             return
         from scipy.sparse import csr_matrix
         from scipy.sparse.csgraph import maximum_bipartite_matching
@@ -120,9 +119,16 @@ class Defects:
         g = csr_matrix((np.ones(len(p5)), (inv5, inv7)), shape=(len(u5), len(u7)))
         m = maximum_bipartite_matching(g, perm_type="column")
         ok = m >= 0
-        pairs = np.column_stack([u5[ok], u7[m[ok]]])
-        self._pairs = pairs
-        self._circuits(pairs)
+        self._pairs = np.column_stack([u5[ok], u7[m[ok]]])
+        self._empty_circuits()
+
+    def _empty_circuits(self):
+        self._k57 = np.zeros(0, int)
+        self._bvec = np.zeros((0, 2))
+        self._dpos = np.zeros((0, 2))
+        self._isolated = np.zeros(0, bool)
+        self._r57 = np.zeros((0, 2))
+        self._method = np.zeros(0, "<U7")
 
     def _circuits(self, pairs):
         """Burgers vectors of all 5-7 pairs at once (arrays padded to 12 ring entries)."""
@@ -241,33 +247,33 @@ class Defects:
         """(M, 2) Burgers vectors (length; NaN for a pair in a cluster of defects whose
         circuit is not made of lattice bonds: a step longer than 1.5 spacings, or within
         6 degrees of half-way between two lattice directions; see ``burgers_method``)."""
-        _need(self, "_z")
+        self._need_circuits()
         return self._bvec.copy()
 
     @property
     def dislocation_positions(self):
         """(M, 2) midpoints of the 5-7 bonds, wrapped into the cell (length)."""
-        _need(self, "_z")
+        self._need_circuits()
         return self._dpos.copy()
 
     @property
     def burgers_method(self):
         """(M,) str: how b was found: ``"circuit"``, ``"dipole"`` (z x r_57 snapped to the
         lattice, for an isolated pair whose circuit is too distorted) or ``"none"``."""
-        _need(self, "_z")
+        self._need_circuits()
         return self._method.copy()
 
     @property
     def isolated(self):
         """(M,) bool: the circuit around the pair passes only through 6-fold discs (the
         Burgers vector is that of this dislocation alone)."""
-        _need(self, "_z")
+        self._need_circuits()
         return self._isolated.copy()
 
     @property
     def r57(self):
         """(M, 2) minimum-image vector from the 5-fold to the 7-fold disc (length)."""
-        _need(self, "_z")
+        self._need_circuits()
         return self._r57.copy()
 
     def summary(self):
@@ -277,6 +283,15 @@ class Defects:
                 "n7": int(np.count_nonzero(z > 6)), "n_dislocations": self.n_dislocations,
                 "psi6_mean_abs": float(np.abs(self._psi6).mean()),
                 "psi6_global": float(abs(self._psi6.mean()))}
+
+
+def _psi6_sorted(i, rij, z, start, n):
+    """psi6 of every disc from its bonds, sorted by i (``start`` = offsets of each disc's
+    bonds, ``z`` their numbers): one sum per disc with ``np.add.reduceat``."""
+    v = bond_psi6(rij)
+    if len(v) == 0 or np.any(z == 0):
+        return bond_average(i, v, n)
+    return np.add.reduceat(v, start[:-1]) / z
 
 
 def defects(atoms, min_facet=0.0):

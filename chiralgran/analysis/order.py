@@ -49,6 +49,22 @@ def _delaunay_bonds(positions, H, pbc=(True, True)):
 _MARGIN = 3.0
 
 
+def _safe_radius(margin, c1, c2):
+    """Largest eps with c1 eps + c2 eps^2 < margin (0 where margin <= 0), elementwise."""
+    m = np.maximum(margin, 0.0)
+    return 0.5 * m / (0.5 * c1 + np.sqrt(0.25 * c1 * c1 + c2 * m))
+
+
+def _safe_incircle(margin, L):
+    """Largest eps keeping an in-circle determinant of margin ``margin`` > 0 of one sign
+    when its four points move by at most eps (relative vectors of length <= L change by
+    at most 2 eps; bound of ``_Triangulation._reference``), with a factor 2 of safety."""
+    # |d det| <= 3 (4 L e + 4 e^2)(2 L^2 + 4 L e + 4 e^2), which for e <= L is below
+    # 24 L^3 e + 216 L^2 e^2: solve that = margin / 2
+    e = _safe_radius(0.5 * margin, 24.0 * L ** 3, 216.0 * L ** 2)
+    return np.minimum(e, L)
+
+
 class _Triangulation:
     """Delaunay triangulation of discs and a layer of their periodic images, kept as a
     planar triangulation (vertices = image points: owner disc + fractional position;
@@ -99,6 +115,7 @@ class _Triangulation:
         self.spacing = spacing
         self.n_flips = 0
         self._derive()
+        self._reference(pts)
         self.rij = pts[self.jj] - pts[self.i]
 
     def _derive(self):
@@ -148,10 +165,34 @@ class _Triangulation:
                 - (bx * bx + by * by) * (ax * cy - ay * cx)
                 + (cx * cx + cy * cy) * (ax * by - ay * bx))
 
+    def _reference(self, pts):
+        """Remember ``pts`` and, for every triangle and edge test, how far its points may
+        move from there before the orientation or the in-circle sign could change."""
+        x, y = pts[:, 0], pts[:, 1]
+        T = self.T
+        ab = np.hypot(x[T[:, 1]] - x[T[:, 0]], y[T[:, 1]] - y[T[:, 0]])
+        ac = np.hypot(x[T[:, 2]] - x[T[:, 0]], y[T[:, 2]] - y[T[:, 0]])
+        cr = ((x[T[:, 1]] - x[T[:, 0]]) * (y[T[:, 2]] - y[T[:, 0]])
+              - (y[T[:, 1]] - y[T[:, 0]]) * (x[T[:, 2]] - x[T[:, 0]]))
+        # |d cr| <= 2 eps (|ab| + |ac|) + 4 eps^2 for moves of at most eps
+        L = np.maximum(ab, ac)
+        self.safe_T = _safe_radius(cr - 1e-6 * self.spacing ** 2, 4.0 * L, 4.0)
+        a, b, c, d = self.test
+        det = self._incircle(x, y, a, b, c, d)
+        L = np.sqrt(np.max(np.stack([(x[k] - x[d]) ** 2 + (y[k] - y[d]) ** 2 for k in (a, b, c)]),
+                           axis=0))
+        # det is a sum of three products |u|^2 (v x w) of vectors of length <= L, each
+        # changing by at most 2 eps: |d det| <= 3 [(4 L eps + 4 eps^2)(L^2)
+        # + (L^2 + 4 L eps + 4 eps^2)(4 L eps + 4 eps^2)]
+        self.safe_test = _safe_incircle(-det, L)
+        self.ref = pts.copy()
+        return det, cr
+
     def update(self, positions, H, max_flips=None):
         """(bond vectors, changed) at new positions: the same triangulation if it is
         still Delaunay there, else repaired by Lawson flips (changed = True); None if it
-        cannot be repaired (then triangulate again)."""
+        cannot be repaired (then triangulate again).  Only the triangles and edges whose
+        points moved further than their safe distance since the reference are tested."""
         if len(positions) != self.n:
             return None
         cell = Cell(H, self.pbc)
@@ -161,26 +202,37 @@ class _Triangulation:
         x, y = pts[:, 0], pts[:, 1]
         scale = self.spacing ** 2
         tol = 1e-9 * scale * scale
-        for attempt in range(2):
-            T = self.T
-            cr = ((x[T[:, 1]] - x[T[:, 0]]) * (y[T[:, 2]] - y[T[:, 0]])
-                  - (y[T[:, 1]] - y[T[:, 0]]) * (x[T[:, 2]] - x[T[:, 0]]))
+        disp = np.hypot(x - self.ref[:, 0], y - self.ref[:, 1])
+        T = self.T
+        mT = np.maximum(np.maximum(disp[T[:, 0]], disp[T[:, 1]]), disp[T[:, 2]])
+        chk = np.flatnonzero(mT >= self.safe_T)
+        if len(chk):
+            Tc = T[chk]
+            cr = ((x[Tc[:, 1]] - x[Tc[:, 0]]) * (y[Tc[:, 2]] - y[Tc[:, 0]])
+                  - (y[Tc[:, 1]] - y[Tc[:, 0]]) * (x[Tc[:, 2]] - x[Tc[:, 0]]))
             if cr.min() <= 1e-6 * scale:
                 return None                               # a triangle folded over
-            det = self._incircle(x, y, *self.test)
-            bad = det >= -tol
-            if not bad.any():
-                return pts[self.jj] - pts[self.i], attempt > 0
-            if attempt == 1:
-                return None
-            if np.any(np.abs(det[bad]) <= tol):
-                return None                               # (nearly) co-circular: qhull
-            t, v = self.test_tv
-            if not self._lawson(x, y, list(zip(t[bad].tolist(), v[bad].tolist())), tol,
-                                max_flips or 20 * int(bad.sum()) + 50):
-                return None
-            self._derive()
-        return None
+        a, b, c, d = self.test
+        m = np.maximum(np.maximum(disp[a], disp[b]), np.maximum(disp[c], disp[d]))
+        chk = np.flatnonzero(m >= self.safe_test)
+        det = self._incircle(x, y, a[chk], b[chk], c[chk], d[chk])
+        bad = det >= -tol
+        if not bad.any():
+            if len(chk) > 0.3 * len(a):
+                self._reference(pts)                      # most points moved: re-anchor
+            return pts[self.jj] - pts[self.i], False
+        if np.any(np.abs(det[bad]) <= tol):
+            return None                                   # (nearly) co-circular: qhull
+        t, v = self.test_tv
+        t, v = t[chk][bad], v[chk][bad]
+        if not self._lawson(x, y, list(zip(t.tolist(), v.tolist())), tol,
+                            max_flips or 20 * int(bad.sum()) + 50):
+            return None
+        self._derive()
+        det, cr = self._reference(pts)                    # every test, exactly
+        if det.max() >= -tol or cr.min() <= 1e-6 * scale:
+            return None
+        return pts[self.jj] - pts[self.i], True
 
     def _lawson(self, x, y, stack, tol, max_flips):
         """Flip non-Delaunay edges until none is left on the stack; False if it takes
