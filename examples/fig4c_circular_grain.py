@@ -144,15 +144,25 @@ def figure(store, out):
         if r is None:
             continue
         s = r["series"]
+        t = np.array(s["t"])
+        n = np.array(s["n"], float)
+        asp = np.array([np.nan if v is None else v for v in s["aspect"]], float)
+        ax_ = np.array([np.nan if v is None else v for v in s["axis"]], float)
+        asp[n < 20] = np.nan                     # too few discs for a shape
+        ax_[~(asp > 1.15)] = np.nan              # no long axis of a round grain
         ls = "-" if r0["misorientation"] > 0 else "--"
         lab = f"mis={r0['misorientation']:+g}, gd={r0['amplitude']:g}, eps={r0['eps']:g}"
         col = f"C{k // 2}"
-        axs[0].plot(s["t"], np.array(s["area"]) / s["area"][0], ls, color=col, label=lab)
-        axs[1].plot(s["t"], s["aspect"], ls, color=col, label=lab)
-        axs[2].plot(s["t"], s["axis"], ls, color=col, label=lab)
+        area = np.array(s["area"]) / s["area"][0]
+        if r0["amplitude"] > 1e-3 and r0["eps"] == 0:
+            area[:] = np.nan                     # the host disorders: no grain to measure
+        axs[0].plot(t, area, ls, color=col, label=lab)
+        axs[1].plot(t, asp, ls, color=col, label=lab)
+        axs[2].plot(t, ax_, ls, marker=".", ms=3, lw=0.6, color=col, label=lab)
     axs[0].set_ylabel("grain area / initial")
-    axs[1].set_ylabel("aspect ratio (principal axes)")
-    axs[2].set_ylabel("long axis angle to x (deg)")
+    axs[0].set_title("(gd = 1e-2, eps = 0: the host disorders, not shown)", fontsize=8)
+    axs[1].set_ylabel("aspect ratio (principal axes; grains of >= 20 discs)")
+    axs[2].set_ylabel("long axis angle to x (deg; where aspect > 1.15)")
     for ax in axs:
         ax.set_xlabel("t / T_d")
     axs[0].legend(fontsize=7)
