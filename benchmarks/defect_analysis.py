@@ -184,7 +184,7 @@ def main():
               f"built/reused/repaired {h['built']}/{h['reused']}/{h['repaired']}", flush=True)
     res[f"wall_s_{args.part}"] = time.time() - t0
     save_json(res, path)
-    print(f"wrote {path} ({res['wall_s']:.0f} s)")
+    print(f"wrote {path} ({time.time() - t0:.0f} s)")
 
 
 if __name__ == "__main__":

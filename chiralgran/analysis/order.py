@@ -124,16 +124,15 @@ class _Triangulation:
         n, simp, nb = self.n, self.simp, self.nb
         touch = np.flatnonzero((simp < n).any(1))
         T = simp[touch]
-        a = T
-        p = np.concatenate([a[:, 0], a[:, 1], a[:, 2], a[:, 1], a[:, 2], a[:, 0]])
-        q = np.concatenate([a[:, 1], a[:, 2], a[:, 0], a[:, 0], a[:, 1], a[:, 2]])
+        # counterclockwise triangles traverse every edge once in each direction, so the
+        # directed edges p -> q of the triangles are the bonds, each exactly once
+        p = T.ravel()
+        q = T[:, [1, 2, 0]].ravel()
         keep = p < n
-        m_all = len(self.idx)
-        key = np.unique(p[keep] * m_all + q[keep])   # an edge is shared by two triangles
-        i, jj = key // m_all, key % m_all
-        j = self.idx[jj]
-        order = np.lexsort((j, i))
-        self.i, self.jj, self.j = i[order].astype(int), jj[order], j[order].astype(int)
+        p, q = p[keep], q[keep]
+        j = self.idx[q]
+        order = np.argsort(p * (n + 1) + j, kind="stable")
+        self.i, self.jj, self.j = p[order].astype(int), q[order], j[order].astype(int)
         # the vertex across each edge, and one test per edge
         intouch = np.zeros(len(simp), bool)
         intouch[touch] = True
