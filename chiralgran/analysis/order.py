@@ -149,12 +149,14 @@ class _Triangulation:
         self.test_tv = (touch[t], v)
 
     def _points(self, positions, H):
-        cell = Cell(H, self.pbc)
-        df = cell.fractional(positions) - self.f_raw
-        for ax in range(2):
-            if self.pbc[ax]:
-                df[:, ax] -= np.round(df[:, ax])
-        return (self.fw + df[self.idx]) @ cell.matrix.T
+        df = positions @ np.linalg.inv(H).T - self.f_raw
+        if all(self.pbc):
+            df -= np.rint(df)
+        else:
+            for ax in range(2):
+                if self.pbc[ax]:
+                    df[:, ax] -= np.rint(df[:, ax])
+        return (self.fw + df[self.idx]) @ H.T
 
     def _incircle(self, x, y, a, b, c, d):
         ax, ay = x[a] - x[d], y[a] - y[d]
@@ -176,6 +178,9 @@ class _Triangulation:
         # |d cr| <= 2 eps (|ab| + |ac|) + 4 eps^2 for moves of at most eps
         L = np.maximum(ab, ac)
         self.safe_T = _safe_radius(cr - 1e-6 * self.spacing ** 2, 4.0 * L, 4.0)
+        self.safe_T2 = self.safe_T ** 2
+        self.Tcols = (np.ascontiguousarray(T[:, 0]), np.ascontiguousarray(T[:, 1]),
+                      np.ascontiguousarray(T[:, 2]))
         a, b, c, d = self.test
         det = self._incircle(x, y, a, b, c, d)
         L = np.sqrt(np.max(np.stack([(x[k] - x[d]) ** 2 + (y[k] - y[d]) ** 2 for k in (a, b, c)]),
@@ -184,6 +189,7 @@ class _Triangulation:
         # changing by at most 2 eps: |d det| <= 3 [(4 L eps + 4 eps^2)(L^2)
         # + (L^2 + 4 L eps + 4 eps^2)(4 L eps + 4 eps^2)]
         self.safe_test = _safe_incircle(-det, L)
+        self.safe_test2 = self.safe_test ** 2
         self.ref = pts.copy()
         return det, cr
 
@@ -201,10 +207,11 @@ class _Triangulation:
         x, y = pts[:, 0], pts[:, 1]
         scale = self.spacing ** 2
         tol = 1e-9 * scale * scale
-        disp = np.hypot(x - self.ref[:, 0], y - self.ref[:, 1])
+        disp = (x - self.ref[:, 0]) ** 2 + (y - self.ref[:, 1]) ** 2     # squared
         T = self.T
-        mT = np.maximum(np.maximum(disp[T[:, 0]], disp[T[:, 1]]), disp[T[:, 2]])
-        chk = np.flatnonzero(mT >= self.safe_T)
+        t0, t1, t2 = self.Tcols
+        mT = np.maximum(np.maximum(disp[t0], disp[t1]), disp[t2])
+        chk = np.flatnonzero(mT >= self.safe_T2)
         if len(chk):
             Tc = T[chk]
             cr = ((x[Tc[:, 1]] - x[Tc[:, 0]]) * (y[Tc[:, 2]] - y[Tc[:, 0]])
@@ -213,7 +220,7 @@ class _Triangulation:
                 return None                               # a triangle folded over
         a, b, c, d = self.test
         m = np.maximum(np.maximum(disp[a], disp[b]), np.maximum(disp[c], disp[d]))
-        chk = np.flatnonzero(m >= self.safe_test)
+        chk = np.flatnonzero(m >= self.safe_test2)
         det = self._incircle(x, y, a[chk], b[chk], c[chk], d[chk])
         bad = det >= -tol
         if not bad.any():
@@ -270,7 +277,7 @@ class _Triangulation:
             simp[t] = (p, q, d)
             nb[t] = (C, t2, B)
             simp[t2] = (p, d, r)
-            nb[t2] = (D, t, A)
+            nb[t2] = (D, A, t)
             if A >= 0:
                 nb[A][nb[A] == t] = t2
             if C >= 0:
