@@ -46,7 +46,7 @@ def _delaunay_bonds(positions, H, pbc=(True, True)):
 
 #: image layer of the triangulation, in mean spacings (Delaunay circumcircles of a disc
 #: packing are a spacing or two across)
-_MARGIN = 3.0
+_MARGIN = 4.0
 
 
 def _safe_radius(margin, c1, c2):
@@ -99,6 +99,8 @@ class _Triangulation:
         idx = np.concatenate(idx)
         fs = f[idx] + np.concatenate(shift)
         pts = fs @ cell.matrix.T
+        m_in = np.minimum((_MARGIN - 1.0) * spacing / w, 1.0)
+        self.inner = np.all((fs > -m_in) & (fs < 1 + m_in), axis=1)
         tri = Delaunay(pts, qhull_options="Qt Qbb Qc")
         simp = tri.simplices.astype(np.int64)
         nb = tri.neighbors.astype(np.int64)
@@ -116,11 +118,12 @@ class _Triangulation:
         self.n_flips = 0
         self._derive()
         self._reference(pts)
+        self.built = pts[:n].copy()
         self.rij = pts[self.jj] - pts[self.i]
 
     def _derive(self):
-        """Bonds of the discs, and one in-circle test per edge of the triangles that
-        touch a disc, from ``simp`` and ``nb``."""
+        """Bonds of the discs, and one in-circle test per interior edge, from ``simp`` and
+        ``nb``."""
         n, simp, nb = self.n, self.simp, self.nb
         touch = np.flatnonzero((simp < n).any(1))
         T = simp[touch]
@@ -133,20 +136,26 @@ class _Triangulation:
         j = self.idx[q]
         order = np.argsort(p * (n + 1) + j, kind="stable")
         self.i, self.jj, self.j = p[order].astype(int), q[order], j[order].astype(int)
-        # the vertex across each edge, and one test per edge
-        intouch = np.zeros(len(simp), bool)
-        intouch[touch] = True
-        t, v = np.nonzero(nb[touch] >= 0)
-        t2 = nb[touch[t], v]
-        once = ~intouch[t2] | (touch[t] < t2)
+        # one in-circle test per interior edge of the whole planar triangulation (the
+        # image layer included: an edge that became illegal there can hide a point from
+        # a disc's triangles), from the triangle with the smaller index
+        # (the outermost spacing of the layer, with the slivers of the layer's convex
+        # hull, is left out: no circumcircle of a disc's triangle reaches it)
+        inner = np.flatnonzero(self.inner[simp].any(1))
+        isin = np.zeros(len(simp), bool)
+        isin[inner] = True
+        t, v = np.nonzero(nb[inner] >= 0)
+        t = inner[t]
+        t2 = nb[t, v]
+        once = ~isin[t2] | (t < t2)
         t, v, t2 = t[once], v[once], t2[once]
         S2 = simp[t2]
-        e1 = T[t, (v + 1) % 3][:, None]
-        e2 = T[t, (v + 2) % 3][:, None]
+        e1 = simp[t, (v + 1) % 3][:, None]
+        e2 = simp[t, (v + 2) % 3][:, None]
         d = S2[np.arange(len(S2)), np.argmax((S2 != e1) & (S2 != e2), axis=1)]
-        self.T = T
-        self.test = np.stack([T[t, 0], T[t, 1], T[t, 2], d])
-        self.test_tv = (touch[t], v)
+        self.T = simp[inner]
+        self.test = np.stack([simp[t, 0], simp[t, 1], simp[t, 2], d])
+        self.test_tv = (t, v)
 
     def _points(self, positions, H):
         df = positions @ np.linalg.inv(H).T - self.f_raw
@@ -207,6 +216,10 @@ class _Triangulation:
         x, y = pts[:, 0], pts[:, 1]
         scale = self.spacing ** 2
         tol = 1e-9 * scale * scale
+        n = self.n
+        moved = (x[:n] - self.built[:, 0]) ** 2 + (y[:n] - self.built[:, 1]) ** 2
+        if moved.max() > (_MARGIN - 3.0) ** 2 * scale:
+            return None                       # the image layer may no longer cover them
         disp = (x - self.ref[:, 0]) ** 2 + (y - self.ref[:, 1]) ** 2     # squared
         T = self.T
         t0, t1, t2 = self.Tcols
@@ -268,6 +281,11 @@ class _Triangulation:
             d = int(simp[t2, w])
             if incircle(p, q, r, d) <= tol:
                 continue                                  # already Delaunay
+            # the new triangles (p, q, d), (p, d, r) must be counterclockwise (convex quad;
+            # not so where a stale triangle of the image layer has folded)
+            if ((x[q] - x[p]) * (y[d] - y[p]) - (y[q] - y[p]) * (x[d] - x[p]) <= 0
+                    or (x[d] - x[p]) * (y[r] - y[p]) - (y[d] - y[p]) * (x[r] - x[p]) <= 0):
+                return False
             flips += 1
             if flips > max_flips:
                 return False
