@@ -12,6 +12,7 @@
    compiled loop and pulling the state into the atoms), with ``Defects`` every period -
    advanced in alternating chunks of 20 periods, so that all see the same machine load;
    CPU and wall time of each, and the cost per particle-step.
+3. ``cg.build.relax`` with numpy FIRE and with ``ase.optimize.FIRE`` (400 discs).
 
 Writes defect_analysis.json into ``--out`` (default ./benchmarks_out; the committed
 numbers are in benchmarks/results/).  ~8 min on one core:
@@ -110,6 +111,18 @@ def frame_costs(repeats=15):
     return res
 
 
+def relax_costs():
+    """CPU time of ``cg.build.relax`` to forces below 1e-4 with both optimizers, from the
+    same unrelaxed 400-disc polycrystal (phi = 0.85)."""
+    out = {}
+    for opt in ("fire", "ase"):
+        at = cg.build.polycrystal(400, 0.85, 4, seed=3, fmax=10.0, max_overlap=0.9)
+        t = time.process_time()
+        worst = cg.build.relax(at, max_overlap=0.5, fmax=1e-4, optimizer=opt)
+        out[opt] = {"cpu_s": time.process_time() - t, "deepest_overlap": worst, "N": len(at)}
+    return out
+
+
 def healing(amplitude, periods=1000, chunk=20):
     base = cg.build.polycrystal(4000, 0.90, 16, seed=2, max_overlap=0.25)
     runs = {}
@@ -159,7 +172,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(os.getcwd(), "benchmarks_out"))
     ap.add_argument("--periods", type=int, default=1000)
-    ap.add_argument("--part", choices=("all", "frame", "healing"), default="all",
+    ap.add_argument("--part", choices=("all", "frame", "healing", "relax"), default="all",
                     help="run one part and merge it into an existing defect_analysis.json")
     args = ap.parse_args()
     t0 = time.time()
@@ -169,10 +182,13 @@ def main():
         import json
         with open(path) as fh:
             res = json.load(fh)
-    res["load_average"] = os.getloadavg()
+    res[f"load_average_{args.part}"] = os.getloadavg()
     if args.part in ("all", "frame"):
         res["frame"] = frame_costs()
         print("frame:", res["frame"], flush=True)
+    if args.part in ("all", "relax"):
+        res["relax"] = relax_costs()
+        print("relax:", res["relax"], flush=True)
     if args.part in ("all", "healing"):
         res["healing"] = [healing(a, args.periods) for a in (1e-3, 1e-2)]
     for h in res.get("healing", []):
