@@ -41,18 +41,24 @@ if omp:
     lflags.append("-fopenmp")
 print(f"chiralgran: building with OpenMP = {omp}", file=sys.stderr)
 
-ext = Extension(
-    "chiralgran._engine",
-    ["chiralgran/_engine.pyx"],
-    include_dirs=[np.get_include()],
-    extra_compile_args=cflags,
-    extra_link_args=lflags,
-    define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
-)
+#: the compiled core, one extension per concern (docs/architecture.md)
+MODULES = ("_cell", "_nlist", "_forces", "_integrate", "_engine")
+
+extensions = [
+    Extension(
+        f"chiralgran.{name}",
+        [f"chiralgran/{name}.pyx"],
+        include_dirs=[np.get_include()],
+        extra_compile_args=cflags,
+        extra_link_args=lflags,
+        define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
+    )
+    for name in MODULES
+]
 
 setup(
     ext_modules=cythonize(
-        [ext],
+        extensions,
         compiler_directives={
             "language_level": 3,
             "boundscheck": False,

@@ -1,17 +1,22 @@
 """chiralgran: driven 2D granular matter with chiral Coulomb friction.
 
-Layers (as in jax-md): :mod:`chiralgran.cell` (space), :mod:`chiralgran.calculator` and
-``_friction.pxd`` (energy/forces), :mod:`chiralgran.dynamics` and
-:mod:`chiralgran.drives` (simulate).  See docs/model.md for every equation.
+Layers (as in jax-md / LAMMPS, docs/architecture.md): :mod:`chiralgran.cell` (space),
+:mod:`chiralgran.calculator` and ``_friction.pxd`` (energy/forces),
+:mod:`chiralgran.dynamics` and :mod:`chiralgran.drives` (simulate),
+:mod:`chiralgran.observe` (computes), :mod:`chiralgran.measure` (protocols and fits),
+:mod:`chiralgran.analysis` (analysis of configurations and trajectories),
+:mod:`chiralgran.build` (builders).  See docs/model.md for every equation.
 """
-from . import analysis, build, checkpoint, checks, defaults, export, h5md, measure, observe, strain, theory
+from . import (analysis, build, checkpoint, checks, defaults, export, h5md, measure, observe,
+               strain, theory)
 from .calculator import ChiralGranular
 from .cell import Cell
 from .drives import BoundaryShear, Drive, NoDrive, OscillatoryShear, SteadyShear
-from .dynamics import DrivenDynamics, PointLoad, SimulationError, TimestepWarning
+from .dynamics import Contacts, DrivenDynamics, PointLoad, SimulationError, TimestepWarning
 
 __version__ = "0.1.0"
 
-__all__ = ["build", "measure", "strain", "theory", "ChiralGranular", "Cell", "Drive", "NoDrive",
-           "OscillatoryShear", "SteadyShear", "BoundaryShear", "DrivenDynamics", "PointLoad",
-           "SimulationError", "TimestepWarning", "__version__"]
+__all__ = ["analysis", "build", "checks", "defaults", "measure", "observe", "strain", "theory",
+           "ChiralGranular", "Cell", "Drive", "NoDrive", "OscillatoryShear", "SteadyShear",
+           "BoundaryShear", "DrivenDynamics", "Contacts", "PointLoad", "SimulationError",
+           "TimestepWarning", "__version__"]

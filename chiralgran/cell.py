@@ -2,13 +2,16 @@
 
 One :class:`Cell` owns everything geometric about the periodic box (the *space* layer):
 fractional coordinates, minimum image, wrapping with Lees-Edwards velocity shifts, and
-box flips (lattice reduction) when the tilt passes half a box length.  The compiled
-engine implements the same operations inline (``chiralgran/_engine.pyx``); the tests
-check that both agree.
+box flips (lattice reduction) when the tilt passes half a box length.  The operations
+call the compiled kernels of ``chiralgran/_cell.pxd`` (through ``chiralgran._cell``), the
+same code the engine inlines, so the input checks, the viewer, the analysis and the
+engine agree to the last bit (tests/test_engine.py).
 """
 from __future__ import annotations
 
 import numpy as np
+
+from . import _cell
 
 __all__ = ["Cell"]
 
@@ -64,15 +67,13 @@ class Cell:
 
     @property
     def widths(self):
-        """Perpendicular widths (w_1, w_2): distance between opposite faces."""
-        a1, a2 = self.matrix[:, 0], self.matrix[:, 1]
-        return np.array([self.area / np.linalg.norm(a2), self.area / np.linalg.norm(a1)])
+        """Perpendicular widths (w_1, w_2): distance between opposite faces (length)."""
+        return _cell.widths(self.matrix)
 
     @property
     def tilt(self):
         """Tilt factor (a_1 . a_2)/|a_1|^2; Lees-Edwards flips keep it in [-1/2, 1/2]."""
-        a1, a2 = self.matrix[:, 0], self.matrix[:, 1]
-        return float(a1 @ a2 / (a1 @ a1))
+        return _cell.tilt(self.matrix)
 
     # ------------------------------------------------------------------ operations
     def fractional(self, r):
@@ -85,9 +86,8 @@ class Cell:
 
     def image_shift(self, dr):
         """Integer image vector k (..., 2) such that dr - H k is the minimum image."""
-        f = self.fractional(dr)
-        k = np.where(self.pbc, np.floor(f + 0.5), 0.0)
-        return k.astype(int)
+        d = np.asarray(dr, float)
+        return _cell.minimum_image(self.matrix, self.pbc, d)[1].reshape(d.shape).astype(int)
 
     def minimum_image(self, dr, dv=None):
         """Minimum-image separation of ``dr`` (..., 2); with ``dv`` also the velocity
@@ -95,23 +95,27 @@ class Cell:
 
         Exact for separations shorter than half the smallest cell width.
         """
-        k = self.image_shift(dr)
-        out = np.asarray(dr, float) - k @ self.matrix.T
+        d = np.asarray(dr, float)
+        out, k = _cell.minimum_image(self.matrix, self.pbc, d)
+        out = out.reshape(d.shape)
         if dv is None:
             return out
-        return out, np.asarray(dv, float) - k @ self.rate.T
+        return out, np.asarray(dv, float) - k.reshape(d.shape) @ self.rate.T
 
     def wrap(self, r, v=None):
-        """Wrap positions into the cell; velocities get the image velocity shift."""
-        f = self.fractional(r)
-        k = np.where(self.pbc, np.floor(f), 0.0)
-        rw = np.asarray(r, float) - k @ self.matrix.T
+        """Wrap positions into the cell (fractional coordinates in [0, 1) on periodic
+        axes, as the engine does at a list rebuild); velocities get the image velocity
+        shift -dH/dt k."""
+        p = np.asarray(r, float)
+        out, k = _cell.wrap(self.matrix, self.pbc, p)
+        out = out.reshape(p.shape)
         if v is None:
-            return rw
-        return rw, np.asarray(v, float) - k @ self.rate.T
+            return out
+        return out, np.asarray(v, float) - k.reshape(p.shape) @ self.rate.T
 
     def reduced(self):
-        """Box flip: the same lattice with |tilt| <= 1/2.
+        """Box flip: the same lattice with |tilt| <= 1/2, flipped when the tilt passes
+        1/2 + 1e-12, as the engine does.
 
         Returns
         -------
@@ -120,18 +124,11 @@ class Cell:
         m : int
             Number of box lengths removed from the tilt.
         """
-        if not all(self.pbc):
+        if not all(self.pbc) or abs(self.tilt) <= 0.5 + 1e-12:
             return self, 0
-        m = int(np.floor(self.tilt + 0.5))
-        if m == 0:
-            return self, 0
+        m = _cell.flip_count(self.matrix)
         M = np.array([[1.0, -m], [0.0, 1.0]])
         return Cell(self.matrix @ M, self.pbc, self.rate @ M), m
-
-    def deformed(self, F):
-        """Cell after the homogeneous deformation r -> F r."""
-        F = np.asarray(F, float)
-        return Cell(F @ self.matrix, self.pbc, F @ self.rate)
 
     def __repr__(self):
         return f"Cell(matrix={self.matrix.tolist()}, pbc={self.pbc})"

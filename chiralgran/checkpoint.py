@@ -106,9 +106,9 @@ def _meta(dyn, extra):
         "nthreads": int(dyn.calc.nthreads),
         "drive": drive_to_dict(dyn.drive),
         "loads": _loads_to_list(dyn.loads),
-        "dynamics": {"dt": float(dyn.engine.dt), "scheme": dyn.scheme,
-                     "nsteps": int(dyn.nsteps), "max_overlap": float(dyn.engine.overlap_limit),
-                     "time": float(dyn.engine.t)},
+        "dynamics": {"dt": float(dyn.dt), "scheme": dyn.scheme,
+                     "nsteps": int(dyn.nsteps), "max_overlap": float(dyn.max_overlap),
+                     "time": float(dyn.time)},
         "atoms": {"cell": a.cell.array.tolist(), "pbc": [bool(p) for p in a.pbc],
                   "numbers": np.asarray(a.numbers).tolist()
                   if np.any(a.numbers) else 0},
@@ -145,7 +145,7 @@ def save_checkpoint(path, dyn, extra=None):
     ``extra`` is a JSON-able dict stored with the checkpoint (the CLI keeps its output
     settings there so that ``chiralgran resume`` continues writing the same files).
     """
-    state = dyn.engine.get_state()
+    state = dyn.get_state()
     bad = [k for k, v in state.items()
            if isinstance(v, np.ndarray) and v.dtype.kind == "f" and not np.all(np.isfinite(v))]
     if bad:
@@ -262,7 +262,7 @@ def load_dynamics(path, cls=None, nthreads=None, **kwargs):
         opts["initial_overlap"] = None      # the state was accepted when it was written
     opts.update(kwargs)
     dyn = cls(atoms, dm["dt"], **opts)
-    dyn.engine.set_state(st)
+    dyn.set_state(st)
     dyn.nsteps = int(dm["nsteps"])
     dyn._pull()
     dyn.checkpoint_meta = meta

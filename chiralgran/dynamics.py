@@ -13,14 +13,16 @@ import numpy as np
 from ase.md.md import MolecularDynamics
 
 from . import theory
+from ._engine import ERR_NONFINITE, ERR_OVERLAP, Evaluation
 from .calculator import ChiralGranular
-from .drives import Drive, NoDrive
-from .strain import deformation_gradient
 from .checks import check_overlaps
 from .defaults import (INITIAL_OVERLAP, MAX_OVERLAP, TIMESTEP_RAISE_FACTOR,
                        TIMESTEP_WARN_FRACTION, disc_inertia)
+from .drives import Drive, NoDrive
+from .strain import deformation_gradient
 
-__all__ = ["DrivenDynamics", "Contacts", "PointLoad", "SimulationError", "TimestepWarning", "SCHEMES"]
+__all__ = ["DrivenDynamics", "Contacts", "PointLoad", "SimulationError", "TimestepWarning",
+           "SCHEMES"]
 
 #: integration schemes (docs/model.md, "Time integration")
 SCHEMES = ("verlet", "verlet-predicted")
@@ -103,7 +105,16 @@ class GranularLogger:
 
 
 class Contacts(NamedTuple):
-    """Closed contacts and their forces (:meth:`DrivenDynamics.contacts`)."""
+    """Closed contacts and their forces (:meth:`DrivenDynamics.contacts`).
+
+    Arrays over the M closed contacts: ``i``, ``j`` (int, i < j), ``rij`` (M, 2)
+    minimum-image r_i - r_j (length), ``fn``, ``ft`` (normal and tangential force
+    components on i along n = rij/|rij| and t = z x n; j feels the opposite), ``force``
+    (M, 2) = fn n + ft t on i, ``s`` (tangential spring stretch, length), ``state`` (at
+    the last step: 1 sticking, 2 sliding with sense +1, threshold mu (1 + eps), 3 sliding
+    with sense -1, mu (1 - eps); 0 not yet stepped), ``image`` (index 0..8 of j's
+    periodic image k = (kx, ky): 3 (kx + 1) + (ky + 1)).
+    """
 
     i: np.ndarray
     j: np.ndarray
@@ -118,6 +129,12 @@ class Contacts(NamedTuple):
 
 class DrivenDynamics(MolecularDynamics):
     """Velocity-Verlet dynamics of chiral-friction discs under a drive.
+
+    The dynamics owns the state of the run: it takes the compiled engine of the atoms'
+    :class:`ChiralGranular` calculator (with its contact history), writes the state back
+    into the atoms after every chunk of compiled steps, and takes the atoms' state again
+    when the user (or an observer) changed them (``calc.check_state``) or changed the
+    calculator's parameters (``calc.set``).
 
     Parameters
     ----------
@@ -136,8 +153,8 @@ class DrivenDynamics(MolecularDynamics):
     affine_start : bool
         At t = 0 add the drive's streaming velocity L(0)(r - r_ref) to the velocities.
     check_timestep : bool
-        Warn above ``TIMESTEP_WARN_FRACTION`` (0.5) x and raise above
-        ``TIMESTEP_RAISE_FACTOR`` (1.2) x the damped Gershgorin estimate
+        Warn above ``defaults.TIMESTEP_WARN_FRACTION`` (0.5) x and raise above
+        ``defaults.TIMESTEP_RAISE_FACTOR`` (1.2) x the damped Gershgorin estimate
         :func:`chiralgran.theory.critical_timestep` (measured limits of dense packings:
         1.24-1.6 x the estimate).
     max_overlap : float
@@ -150,10 +167,11 @@ class DrivenDynamics(MolecularDynamics):
         As in ASE.
     """
 
-    def __init__(self, atoms, timestep, drive=None, loads=None, scheme="verlet",
-                 affine_start=True, check_timestep=True, max_overlap=MAX_OVERLAP,
-                 initial_overlap=INITIAL_OVERLAP,
-                 trajectory=None, logfile=None, loginterval=1, append_trajectory=False):
+    def __init__(self, atoms, timestep: float, drive: Drive | None = None, loads=None,
+                 scheme: str = "verlet", affine_start: bool = True,
+                 check_timestep: bool = True, max_overlap: float = MAX_OVERLAP,
+                 initial_overlap: float | None = INITIAL_OVERLAP, trajectory=None,
+                 logfile=None, loginterval: int = 1, append_trajectory: bool = False):
         if not isinstance(atoms.calc, ChiralGranular):
             raise TypeError("atoms.calc must be a chiralgran.ChiralGranular calculator: "
                             "atoms.calc = chiralgran.ChiralGranular(...)")
@@ -169,54 +187,58 @@ class DrivenDynamics(MolecularDynamics):
             check_overlaps(atoms, initial_overlap)
         self.loads = list(loads or [])
         self.scheme = scheme
+        self.max_overlap = float(max_overlap)
         super().__init__(atoms, timestep, trajectory=trajectory, logfile=None,
                          loginterval=loginterval, append_trajectory=append_trajectory)
         if logfile:
             self.attach(self.closelater(GranularLogger(self, atoms, logfile)), loginterval)
         self.calc = atoms.calc
-        self.engine = self.calc.get_engine(atoms)
-        self.calc.push_state(atoms)
+        self._engine = eng = self.calc._bind(self, atoms)
         if check_timestep:
             self._check_timestep(timestep)
-        eng = self.engine
-        eng.dt = float(timestep)
-        eng.second_order = scheme == "verlet-predicted"
-        eng.overlap_limit = float(max_overlap)
-        m = eng.mass
-        rref = (m[:, None] * eng.pos).sum(0) / m.sum()
+        eng.set_integrator(float(timestep), scheme == "verlet-predicted", self.max_overlap)
+        pos = eng.particles()["pos"]
+        _, m, _, _ = eng.masses()
+        rref = (m[:, None] * pos).sum(0) / m.sum()
         kind, amp, omega, phase, E = self.drive._engine_spec()
         eng.set_drive(kind, amp, omega, phase, E, self.drive.deforms_cell, self.drive.sllod,
                       float(rref[0]), float(rref[1]))
         walls = self.drive.wall_mask(atoms) if self.drive.walls else np.zeros(len(atoms), bool)
-        eng.mobile[:] = ~walls
-        eng.use_walls = bool(walls.any())
-        if eng.use_walls:
+        self._walls = walls
+        if walls.any():
             D = eng.drive_matrices(eng.t)[0]
-            eng.x0[:] = rref + (eng.pos - rref) @ np.linalg.inv(D).T
-            eng.omega[walls] = 0.0
+            eng.set_walls(~walls, rref + (pos - rref) @ np.linalg.inv(D).T)
+            omega0 = eng.particles()["omega"]
+            omega0[walls] = 0.0
+            eng.set_particles(omega=omega0)
+        else:
+            eng.set_walls(~walls)
         self._set_loads()
         if affine_start and eng.t == 0.0 and self.drive.sllod:
             # central-difference rate of the drive: Verlet then moves the affine state
             # exactly with the cell (docs/model.md, "Time integration")
             L = eng.velocity_gradient(0)
-            eng.vel[~walls] += (eng.pos[~walls] - rref) @ L.T
-        # initial forces (full-step velocities, committed history)
-        self._initial_forces()
-        self._snapshot = None
+            vel = eng.particles()["vel"]
+            vel[~walls] += (pos[~walls] - rref) @ L.T
+            eng.set_particles(vel=vel)
+        self._prepare()
+        self._eval = None
+        self._contact_recorders = 0
         self._pull()
 
     # ------------------------------------------------------------------ helpers
     def _check_timestep(self, dt):
         p = self.calc.parameters
-        eng = self.engine
         fric = not self.calc.frictionless
         kt = p["kt"] if fric else 0.0
         zt = p["zeta_t"] if fric else 0.0
-        m_min = float(eng.mass.min())
+        radius, mass, _, _ = self._engine.masses()
+        m_min = float(mass.min())
         # rotational drag acts where rotation is integrated (friction or loads)
-        zr = p["zeta_r"] if (fric or eng.use_ext) else 0.0
-        mr2 = float((eng.mass * eng.radius ** 2).min())
-        est = theory.critical_timestep(p["kn"], kt, m_min, float(eng.radius.min()),
+        loads = any(np.any(ld.force) or np.any(ld.torque) for ld in self.loads)
+        zr = p["zeta_r"] if (fric or loads) else 0.0
+        mr2 = float((mass * radius ** 2).min())
+        est = theory.critical_timestep(p["kn"], kt, m_min, float(radius.min()),
                                        zeta_n=p["zeta_n"], zeta_t=zt, zeta=p["zeta"],
                                        zeta_r=zr, mr2_min=mr2, scheme=self.scheme)
         what = (f"kn={p['kn']:g}, kt={kt:g}, zeta_n={p['zeta_n']:g}, zeta_t={zt:g}, "
@@ -232,85 +254,93 @@ class DrivenDynamics(MolecularDynamics):
         if dt > TIMESTEP_WARN_FRACTION * est:
             warnings.warn(
                 f"timestep {dt:g} is above half the stability estimate {est:.3g} "
-                f"(TIMESTEP_WARN_FRACTION = {TIMESTEP_WARN_FRACTION:g}; {what}): stable, but the "
-                f"end-state error is large "
+                f"(TIMESTEP_WARN_FRACTION = {TIMESTEP_WARN_FRACTION:g}; {what}): stable, but "
+                f"the end-state error is large "
                 f"(docs/performance.md, work-precision); dt <= "
                 f"{TIMESTEP_WARN_FRACTION * est:.3g} is recommended",
                 TimestepWarning, stacklevel=3)
 
     def _set_loads(self):
-        eng = self.engine
-        eng.ext_force[:] = 0.0
-        eng.ext_torque[:] = 0.0
+        n = self._engine.n
+        force = np.zeros((n, 2))
+        torque = np.zeros(n)
         for load in self.loads:
-            if load.indices.size and (load.indices.max() >= eng.n or load.indices.min() < -eng.n):
-                raise IndexError(f"PointLoad index out of range for {eng.n} particles")
-            np.add.at(eng.ext_force, load.indices, load.force)
-            np.add.at(eng.ext_torque, load.indices, load.torque)
-        eng.use_ext = bool(np.any(eng.ext_force) or np.any(eng.ext_torque))
+            if load.indices.size and (load.indices.max() >= n or load.indices.min() < -n):
+                raise IndexError(f"PointLoad index out of range for {n} particles")
+            np.add.at(force, load.indices, load.force)
+            np.add.at(torque, load.indices, load.torque)
+        self._engine.set_loads(force, torque)
 
-    def _initial_forces(self):
-        code = self.engine.compute()
-        self._raise_on(code, 0)
+    def _engine_checked(self):
+        if self.calc._engine is not self._engine or self.calc._owner_dynamics() is not self:
+            raise RuntimeError(
+                "this DrivenDynamics no longer owns the atoms' state: another DrivenDynamics "
+                "(or a change of the number of atoms) took the calculator's engine; run the "
+                "newer dynamics instead")
+        return self._engine
+
+    def _prepare(self):
+        """Commit the engine's configuration: list rebuild if needed and the forces the
+        next step starts from."""
+        self._raise_on(self._engine.prepare(), self.nsteps)
 
     def _raise_on(self, code, step):
         if not code:
             return
-        info = self.engine.err_info
-        if code == 2:
+        info = self._engine.err_info
+        if code == ERR_OVERLAP:
             i, j, d = info
             raise SimulationError(
                 f"step {step}: overlap {d:.4g} between particles {i} and {j} exceeds "
-                f"{self.engine.overlap_limit:g} x the smaller radius: the run blew up "
+                f"{self.max_overlap:g} x the smaller radius: the run blew up "
                 "(time step too large or forces too strong); reduce dt")
-        raise SimulationError(
-            f"step {step}: non-finite velocity of particle {info[0]}: the run blew up; "
-            "reduce dt or check the parameters")
+        if code == ERR_NONFINITE:
+            raise SimulationError(
+                f"step {step}: non-finite velocity or spin of particle {info[0]}: the run "
+                "blew up; reduce dt or check the parameters")
+        raise SimulationError(f"step {step}: engine error {code}")
 
     def _pull(self):
-        """Engine -> atoms and calculator results; remember what we wrote."""
-        self.calc.pull_state(self.atoms)
-        self.calc._results_from_dynamics(self.atoms)
-        self._snapshot = self._state_key()
+        """Engine -> atoms, and the forces of the last step as the calculator's results."""
+        self.calc._pull(self.atoms)
 
-    def _state_key(self):
-        """What the user may change between runs: the atoms and the calculator parameters
-        (a ``calc.set(...)`` must not leave the forces of the old parameters for the first
-        half kick)."""
-        a = self.atoms
-        return (a.positions.copy(), a.get_momenta().copy(), a.arrays["angles"].copy(),
-                a.arrays["angular_velocities"].copy(), a.arrays["radii"].copy(),
-                a.get_masses().copy(), a.cell.array.copy(),
-                repr(sorted(self.calc.parameters.items())))
+    def _commit(self):
+        """Atoms (and calculator parameters) -> engine, then re-prepare: the user or an
+        observer changed the atoms since the last pull."""
+        eng = self._engine_checked()
+        self.calc._configure(eng)
+        self.calc._push(self.atoms)
+        if self._walls.any():
+            omega = eng.particles()["omega"]
+            omega[self._walls] = 0.0
+            eng.set_particles(omega=omega)
+        self._prepare()
+        self.calc.atoms = self.atoms.copy()
 
-    def _push_if_changed(self):
-        """atoms -> engine when the user (or an observer) changed the atoms."""
-        key = self._state_key()
-        if self._snapshot is not None and all(np.array_equal(x, y)
-                                              for x, y in zip(key, self._snapshot)):
-            return
-        self.calc.push_state(self.atoms)
-        if self.engine.use_walls:
-            self.engine.omega[~self.engine.mobile.astype(bool)] = 0.0
-        self._initial_forces()
-        self._snapshot = key
+    def _sync(self):
+        """Before compiled steps: commit the atoms if they changed since the last pull
+        (ASE's ``check_state`` against the calculator's copy) or if the calculator's
+        parameters changed."""
+        eng = self._engine_checked()
+        if self.calc.atoms is None or eng.dirty or self.calc.check_state(self.atoms):
+            self._commit()
 
     # ------------------------------------------------------------------ public API
     @property
-    def time(self):
+    def time(self) -> float:
         """Simulation time (time units)."""
-        return self.engine.t
+        return self._engine.t
 
     def get_time(self):
-        return self.engine.t
+        return self._engine.t
 
     def step(self, forces=None):
         """One step (ASE interface); prefer ``run``, which steps in compiled code."""
         self._advance(1)
 
     def _advance(self, nsteps):
-        self._push_if_changed()
-        code, done = self.engine.run(int(nsteps))
+        self._sync()
+        code, done = self._engine.run(int(nsteps))
         if code:
             step = self.nsteps + done
             self.nsteps += done
@@ -354,6 +384,23 @@ class DrivenDynamics(MolecularDynamics):
         except AttributeError:  # older ASE
             return True
 
+    def get_state(self) -> dict:
+        """The complete state of the run (particles, cell, drive, contact history and the
+        integrator's forces) as a dict of arrays: :meth:`set_state` continues from it bit
+        for bit.  Checkpoints and the measurement protocol use it."""
+        self._sync()
+        return self._engine.get_state()
+
+    def set_state(self, state: dict):
+        """Return to a state from :meth:`get_state` (same number of particles); the atoms
+        are updated.  ``nsteps`` is not changed."""
+        eng = self._engine_checked()
+        eng.set_state(state)
+        if eng.dirty:
+            # a state saved with an invalid list: rebuild it, keep the saved forces
+            eng.prepare(forces=False)
+        self._pull()
+
     def apply_strain(self, mode=None, magnitude=None, F=None):
         """Instantaneous affine deformation of cell and particles, history kept.
 
@@ -375,65 +422,69 @@ class DrivenDynamics(MolecularDynamics):
         if np.linalg.det(F) <= 0.05:
             raise ValueError(f"strain step F = {F.tolist()} would invert or collapse the box "
                              f"(det F = {np.linalg.det(F):.3g}); use a smaller step")
-        self._push_if_changed()
-        eng = self.engine
-        rref = np.array([eng.rrefx, eng.rrefy])
-        t = eng.t
-        D, Dd, _ = eng.drive_matrices(t)
-        _, _, Href = eng.get_cell()
+        self._sync()
+        eng = self._engine
+        st = eng.get_state()
+        rref = eng.rref
+        D, Dd, _ = eng.drive_matrices(eng.t)
+        Href = st["href"]
         if eng.cell_follows_drive:
             Href_new = np.linalg.solve(D, F @ D @ Href)
             L = eng.velocity_gradient(0) if self.drive.sllod else np.zeros((2, 2))
         else:
             Href_new = F @ Href
             L = np.zeros((2, 2))
-        dr = eng.pos - rref
-        mob = eng.mobile.astype(bool)
-        eng.vel[mob] += (dr[mob] @ (F - np.eye(2)).T) @ L.T
-        eng.pos[:] = rref + dr @ F.T
+        pos, vel, x0 = st["pos"], st["vel"], st["x0"]
+        dr = pos - rref
+        mob = st["mobile"].astype(bool)
+        vel[mob] += (dr[mob] @ (F - np.eye(2)).T) @ L.T
+        pos = rref + dr @ F.T
         if eng.use_walls:
             G = np.linalg.solve(D, F @ D)
-            eng.x0[:] = rref + (eng.x0 - rref) @ G.T
+            x0 = rref + (x0 - rref) @ G.T
         # keep the Verlet list: it stays valid under the affine map (checked by skin test)
-        pb, Hb = eng.get_build_state()
-        eng.set_href(Href_new)
-        eng.set_build_state(pb, Hb)
-        self._initial_forces()
+        eng.deform(pos, vel, x0, Href_new)
+        self._prepare()
         self._pull()
         return F
 
-    def contacts(self):
+    def contacts(self, source: str = "evaluate") -> Contacts:
         """Closed contacts of the current state and their forces.
 
-        Evaluated like ``atoms.get_forces()``: at the current positions and full-step
-        velocities with the committed tangential history; the integrator's buffers are
-        not changed (the next step is the same with or without this call).
+        Parameters
+        ----------
+        source : {"evaluate", "step"}
+            ``"evaluate"``: forces evaluated like ``atoms.get_stress()``, at the current
+            positions and full-step velocities with the committed tangential history.
+            ``"step"``: the forces of the last step, as the integrator computed them
+            (half-step or predicted velocities); needs :meth:`record_contacts` on before
+            the step.  Either way the run is not changed: the next step is the same with
+            or without this call.
 
         Returns
         -------
         Contacts
-            Named arrays over the M closed contacts: ``i``, ``j`` (int, i < j), ``rij``
-            (M, 2) minimum-image r_i - r_j (length), ``fn``, ``ft`` (normal and tangential
-            force components on i along n = rij/|rij| and t = z x n; j feels the
-            opposite), ``force`` (M, 2) = fn n + ft t on i, ``s`` (tangential spring
-            stretch, length), ``state`` (at the last step: 1 sticking, 2 sliding with sense
-            +1, threshold mu (1 + eps), 3 sliding with sense -1, mu (1 - eps); 0 not yet
-            stepped), and ``image`` (index 0..8 of j's periodic image).
         """
-        self._push_if_changed()
-        eng = self.engine
-        saved = (eng.forces.copy(), eng.torques.copy(), eng.onebody.copy(), eng.have_onebody)
-        try:
-            eng.compute(pair=True)
-            ii, jj, kk, ss, st, fn, ft = eng.pairs()
-        finally:
-            eng.set_forces(saved[0], saved[1])
-            eng.onebody[...] = saved[2]
-            eng.have_onebody = saved[3]
-        from .cell import Cell
-        cell = Cell(eng.get_cell()[0], (bool(eng.pbcx), bool(eng.pbcy)))
-        r = np.asarray(eng.radius)
-        rij = cell.minimum_image(eng.pos[ii] - eng.pos[jj])
+        self._sync()
+        eng = self._engine
+        ii, jj, kk, ss, st, fn, ft = eng.pairs()
+        if source == "evaluate":
+            if self._eval is None:
+                self._eval = Evaluation(eng.n, eng.nthreads)
+            eng.evaluate(self._eval, stress=False, energy=False, pairs=True)
+            fn, ft = self._eval.pair_fn, self._eval.pair_ft
+        elif source == "step":
+            if self._contact_recorders <= 0:
+                raise ValueError("contacts(source='step') needs dyn.record_contacts(True) "
+                                 "before the steps whose forces you want")
+        else:
+            raise ValueError(f"source must be 'evaluate' or 'step', got {source!r}")
+        H = eng.cell()[0]
+        r = eng.masses()[0]
+        pos = eng.particles()["pos"]
+        ki = kk.astype(np.int64)
+        k = np.stack([ki // 3 - 1, ki % 3 - 1], axis=1).astype(float)
+        rij = pos[ii] - pos[jj] - k @ H.T
         d = np.linalg.norm(rij, axis=1)
         on = d < r[ii] + r[jj]
         rij, d = rij[on], d[on]
@@ -443,6 +494,27 @@ class DrivenDynamics(MolecularDynamics):
         return Contacts(i=ii[on].astype(int), j=jj[on].astype(int), rij=rij, fn=fn, ft=ft,
                         force=fn[:, None] * nvec + ft[:, None] * tvec, s=ss[on],
                         state=st[on].astype(int), image=kk[on].astype(int))
+
+    def pair_history(self):
+        """The Verlet list with its tangential history, as copies: (i, j, image, s, state,
+        fn, ft) over every listed pair (open ones included, state 0); fn and ft are the
+        forces of the last step while :meth:`record_contacts` is on (else 0).  For the
+        data layer (H5MD contact output); analysis wants :meth:`contacts`."""
+        self._sync()
+        return self._engine.pairs()
+
+    @property
+    def recording_contacts(self) -> bool:
+        """True while some observer asked for the pair forces of every step."""
+        return self._contact_recorders > 0
+
+    def record_contacts(self, on: bool = True):
+        """Keep (on) or stop keeping (off) the pair forces of every step, for
+        ``contacts(source="step")``; calls are counted, so several users can ask."""
+        if not on and self._contact_recorders <= 0:
+            return
+        self._contact_recorders += 1 if on else -1
+        self._engine.record_pair_forces(bool(on))
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint(self, path, extra=None):

@@ -161,11 +161,10 @@ class H5MDWriter:
         self._obs_nan = []
         self._frames_per_chunk = max(1, int(frames_per_chunk))
         if self.contacts and dyn is not None:
-            eng = dyn.engine
-            # fn/ft are only recorded by the force loop when store_pair is set; the
+            # fn/ft are only recorded by the step loop while someone asks for them; the
             # forces already stored (before this writer existed) have none
-            self._pair_forces = bool(eng.store_pair)
-            eng.store_pair = True
+            self._pair_forces = dyn.recording_contacts
+            dyn.record_contacts(True)
         exists = os.path.exists(self.path) and mode == "a"
         # libver="latest" + SWMR: the file on disk stays valid if the run is killed
         # mid-write (HDF5 orders its metadata flushes); all datasets exist before SWMR
@@ -278,7 +277,7 @@ class H5MDWriter:
             except TypeError:
                 p["drive"] = {"type": type(dyn.drive).__name__}
             p["dynamics"] = {"dt": float(dyn.dt), "scheme": dyn.scheme,
-                             "max_overlap": float(dyn.engine.overlap_limit)}
+                             "max_overlap": float(dyn.max_overlap)}
         return p
 
     def _open_existing(self):
@@ -382,7 +381,7 @@ class H5MDWriter:
             sel = dict(i=ii, j=ii, s=np.zeros(0), state=np.zeros(0, np.uint8),
                        fn=np.zeros(0), ft=np.zeros(0))
         else:
-            i, j, _, s, st, fn, ft = self.dyn.engine.pairs()
+            i, j, _, s, st, fn, ft = self.dyn.pair_history()
             m = st != 0
             if not self._pair_forces:
                 fn = np.full(len(fn), np.nan)

@@ -140,25 +140,50 @@ def kinematics(ri, rj, vi, vj, wi, wj, Ri, Rj, H, W, k):
     n = dr / d
     t = np.array([-n[1], n[0]])                     # t = z x n
     ai, aj = Ri * d / (Ri + Rj), Rj * d / (Ri + Rj)
-    vc = vi - vj - W @ k - (ai * wi + aj * wj) * t  # contact-point velocity of i rel. j
+    vcc = vi - vj - W @ k                           # centre velocity of i rel. j's image
+    vc = vcc - (ai * wi + aj * wj) * t              # contact-point velocity of i rel. j
     return dict(dr=dr, d=d, n=n, t=t, delta=Ri + Rj - d, ai=ai, aj=aj,
-                vn=vc @ n, vt=vc @ t)
+                vn=vc @ n, vt=vc @ t, vtc=vcc @ t)
 
 
 def frictionless(p):
     return p["mu"] == 0.0 or (p["kt"] == 0.0 and p["zeta_t"] == 0.0)
 
 
-def contact_law(p, delta, vn, vt, s_trial):
+def chiral_sense(p, f_trial, vt, vtc):
+    """Sense of the sliding threshold mu (1 + eps sense), docs/model.md "Chiral sense".
+
+    "force": the sign of the trial force (a trial force ft > 0 resists sliding with
+    vt < 0, i's contact point clockwise around j, (v_c x r_ij).z > 0: sense +1);
+    "velocity": +1 when the contact point of i slides clockwise around j (vt < 0), -1 when
+    vt > 0, the trial force for vt = 0; "centre-velocity": the same with the tangential
+    part vtc of v_i - v_j (no spin term)."""
+    rule = p.get("sense", "force")
+    if rule == "force":
+        return float(np.sign(f_trial))
+    v = vt if rule == "velocity" else vtc
+    return 1.0 if v < 0 else (-1.0 if v > 0 else float(np.sign(f_trial)))
+
+
+def contact_law(p, delta, vn, vt, s_trial, vtc=0.0):
     """Normal spring-dashpot and chiral Coulomb friction.  Returns (fn, ft, s, code);
-    code 1 sticking, 2 sliding with sense +1 (mu(1+eps)), 3 sliding with sense -1."""
+    code 1 sticking, 2 sliding with sense +1 (mu(1+eps)), 3 sliding with sense -1.
+
+    truncation "total" (default) caps -kt s - zeta_t vt; "spring" caps -kt s and adds the
+    dashpot -zeta_t vt after the cap."""
     fn = p["kn"] * delta - p["zeta_n"] * vn         # dashpot not clipped
     if frictionless(p):
         return fn, 0.0, 0.0, 1
+    if p.get("truncation", "total") == "spring":
+        fs = -p["kt"] * s_trial
+        sense = chiral_sense(p, fs, vt, vtc)
+        limit = p["mu"] * (1.0 + p["eps"] * sense) * abs(fn)
+        if abs(fs) > limit:
+            fs = np.copysign(limit, fs)
+            return fn, fs - p["zeta_t"] * vt, -fs / p["kt"], 2 if sense > 0 else 3
+        return fn, fs - p["zeta_t"] * vt, s_trial, 1
     ft = -p["kt"] * s_trial - p["zeta_t"] * vt
-    # sense = the direction the contact would slide: a trial force ft > 0 resists sliding
-    # with vt < 0 (i's contact point clockwise around j, (v_c x r_ij).z > 0), sense +1.
-    sense = float(np.sign(ft))
+    sense = chiral_sense(p, ft, vt, vtc)
     limit = p["mu"] * (1.0 + p["eps"] * sense) * abs(fn)
     if abs(ft) > limit:
         ft = np.copysign(limit, ft)
@@ -190,7 +215,8 @@ def _evaluate(state, params, pos, vel, omega, t, velocity, spring=None):
         s0, on = state["history"].get((i, j), (0.0, False))
         s0 = s0 if (on and fric) else 0.0           # a new contact starts from s = 0
         s_trial = s0 + (spring(i, j, k, c) if (spring is not None and fric) else 0.0)
-        fn, ft, s, code = contact_law(params, c["delta"], c["vn"], c["vt"], s_trial)
+        fn, ft, s, code = contact_law(params, c["delta"], c["vn"], c["vt"], s_trial,
+                                      vtc=c["vtc"])
         f = fn * c["n"] + ft * c["t"]               # force on i; j gets -f
         fc[i] += f
         fc[j] -= f
@@ -324,4 +350,6 @@ def state_from_engine(eng):
                  rref=g["rref"])
     params = {k: g[k] for k in ("kn", "kt", "zeta_n", "zeta_t", "mu", "eps", "zeta", "zeta_r",
                                 "rdrag_flow")}
+    params["sense"] = ("force", "velocity", "centre-velocity")[int(g.get("sense_rule", 0))]
+    params["truncation"] = ("total", "spring")[int(g.get("trunc", 0))]
     return state, params

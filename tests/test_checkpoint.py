@@ -65,7 +65,7 @@ ENV = dict(os.environ, CHIRALGRAN_NUM_THREADS="1", OMP_NUM_THREADS="1")
 
 
 def _state_equal(a, b):
-    sa, sb = a.engine.get_state(), b.engine.get_state()
+    sa, sb = a.get_state(), b.get_state()
     assert sa.keys() == sb.keys()
     for k in sa:
         if isinstance(sa[k], np.ndarray):
@@ -99,7 +99,7 @@ def _resume_and_compare(tmp_path, kind, ckpt, h5, total, killed_at):
     ref.run(total)
     wref.close()
     _state_equal(dyn, ref)
-    ii, jj, _, s, st, _, _ = dyn.engine.pairs()
+    ii, jj, _, s, st, _, _ = dyn.pair_history()
     assert np.count_nonzero(st) > 0 and np.any(s != 0)      # history was exercised
     # the appended trajectory equals the uninterrupted one frame by frame
     with H5MDReader(h5) as a, H5MDReader(tmp_path / "ref.h5") as b:
@@ -268,7 +268,7 @@ def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path)
         path = save_checkpoint(tmp_path / f"{frame}.ckpt", dyn)
         back = load_dynamics(path)
         assert back.calc.parameters["rotational_drag"] == frame
-        assert bool(back.engine.rdrag_flow) == (frame == "flow")
+        assert bool(back.get_state()["rdrag_flow"]) == (frame == "flow")
         dyn.run(30)
         back.run(30)
         _state_equal(dyn, back)
@@ -285,8 +285,8 @@ def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path)
     with open(old, "wb") as fh:
         np.savez(fh, **data)
     back = load_dynamics(old)
-    assert back.calc.parameters["rotational_drag"] == "lab" and not back.engine.rdrag_flow
+    assert back.calc.parameters["rotational_drag"] == "lab" and not back.get_state()["rdrag_flow"]
     ref = load_dynamics(tmp_path / "lab.ckpt")
     back.run(30)
     ref.run(30)
-    assert np.array_equal(back.engine.omega, ref.engine.omega)
+    assert np.array_equal(back.atoms.arrays["angular_velocities"], ref.atoms.arrays["angular_velocities"])

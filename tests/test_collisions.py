@@ -29,6 +29,8 @@ import numpy as np
 import pytest
 
 import chiralgran as cg
+
+from probe import view
 from chiralgran import theory
 
 SCHEMES = ("verlet", "verlet-predicted")
@@ -69,8 +71,8 @@ def collide(dyn, max_steps=2_000_000):
     duration (steps with geometric overlap > 0), the impulses from the per-step pair forces
     (each force F_{n+1} acts for dt: half in this step's last kick, half in the next
     step's first kick), and the per-step contact state codes."""
-    eng = dyn.engine
-    eng.store_pair = True
+    eng = view(dyn)
+    dyn.record_contacts(True)
     R0, R1, dt = eng.radius[0], eng.radius[1], eng.dt
     steps, Jn, Jt, Jabs, J = 0, 0.0, 0.0, 0.0, np.zeros(2)
     codes = []
@@ -185,7 +187,7 @@ def test_head_on_contact_time_and_restitution(two_discs, scheme, radii):
     with an error ~ zeta_n dt / m_eff ~ 3e-5 (docs/model.md); the brief's 1e-3 is looser."""
     kn, zn = 1.0, 0.5
     atoms, dyn = two_discs(radii, gap=1e-3, vn0=0.1, dt=1e-4, scheme=scheme, kn=kn, zeta_n=zn)
-    eng = dyn.engine
+    eng = view(dyn)
     m = eng.mass.copy()
     m_eff = theory.reduced_mass(m[0], m[1])
     v_before = eng.vel[0, 0] - eng.vel[1, 0]
@@ -214,7 +216,7 @@ def test_gross_sliding(two_discs, scheme, sign):
     mu(1-eps))."""
     vt0 = sign * 6 * VN0
     atoms, dyn = two_discs(vn0=VN0, vt0=vt0, scheme=scheme)
-    eng = dyn.engine
+    eng = view(dyn)
     m, R = eng.mass[0], eng.radius[0]
     p0 = eng.vel[0] * m
     res = collide(dyn)
@@ -245,7 +247,7 @@ def test_chirality_asymmetry(two_discs, scheme):
     for eps in (EPS, 0.0):
         for sign in (-1, 1):
             atoms, dyn = two_discs(vn0=VN0, vt0=sign * 6 * VN0, scheme=scheme, eps=eps)
-            out[eps, sign] = (collide(dyn)["Jt"], dyn.engine.omega[0])
+            out[eps, sign] = (collide(dyn)["Jt"], view(dyn).omega[0])
     ratio = out[EPS, -1][0] / -out[EPS, 1][0]
     assert abs(ratio / ((1 + EPS) / (1 - EPS)) - 1) < 2e-3     # 1e-3 on each impulse
     assert abs(out[EPS, -1][1] / -out[EPS, 1][1] - ratio) < 1e-2 * ratio
@@ -262,16 +264,16 @@ def test_sense_decides_sliding(two_discs, scheme):
     m_eff |vt0| / 3 < mu (1 + eps) J_abs."""
     atoms, dyn = two_discs(vn0=VN0, vt0=+VN0, scheme=scheme)
     res = collide(dyn)
-    m, R = dyn.engine.mass[0], dyn.engine.radius[0]
+    m, R = view(dyn).mass[0], view(dyn).radius[0]
     mu_eff, Jt, dw, vt_after = sliding_prediction(+VN0, m, R)
     assert np.mean(res["codes"] == 3) > 0.99
-    _, vt = contact_velocity(dyn.engine)
+    _, vt = contact_velocity(view(dyn))
     assert abs((vt - VN0) / (vt_after - VN0) - 1) < 1e-2
-    assert abs(dyn.engine.omega[0] / dw - 1) < 1e-2
+    assert abs(view(dyn).omega[0] / dw - 1) < 1e-2
 
     atoms, dyn = two_discs(vn0=VN0, vt0=-VN0, scheme=scheme)
     res = collide(dyn)
-    _, vt = contact_velocity(dyn.engine)
+    _, vt = contact_velocity(view(dyn))
     assert abs(vt) < 0.05 * VN0
     assert abs(res["Jt"]) / res["Jabs"] < 0.7 * MU * (1 + EPS)
     assert abs(res["Jt"] / (m / 2 * (vt + VN0) / 3) - 1) < 1e-2    # Delta vt = 3 J_t / m_eff
@@ -289,7 +291,7 @@ def test_sticking_at_small_angle(two_discs, scheme, sign):
     vt0 = sign * 0.1 * VN0
     atoms, dyn = two_discs(vn0=VN0, vt0=vt0, scheme=scheme)
     res = collide(dyn)
-    eng = dyn.engine
+    eng = view(dyn)
     _, vt = contact_velocity(eng)
     assert abs(vt) < 0.3 * abs(vt0)
     assert abs(res["Jt"]) / res["Jabs"] < MU * (1 - abs(EPS))
@@ -310,7 +312,7 @@ def test_incidence_angle_sweep(two_discs):
         for sign in (-1, 1):
             vn, vt0 = speed * np.cos(theta), sign * speed * np.sin(theta)
             atoms, dyn = two_discs(vn0=vn, vt0=vt0)
-            eng = dyn.engine
+            eng = view(dyn)
             m, R = eng.mass[0], eng.radius[0]
             res = collide(dyn)
             mu_eff, Jt, dw, _ = sliding_prediction(vt0, m, R, vn0=vn)
@@ -337,7 +339,7 @@ def test_spinning_discs(two_discs, sign):
     -R J_t / I, and the centres deflect tangentially by +-J_t / m (opposite directions)."""
     w0 = -sign * 3 * VN0
     atoms, dyn = two_discs(vn0=VN0, omega=(w0, w0))
-    eng = dyn.engine
+    eng = view(dyn)
     m, R = eng.mass[0], eng.radius[0]
     _, vt0 = contact_velocity(eng)
     assert abs(vt0 / (6 * sign * VN0) - 1) < 1e-6
@@ -378,12 +380,11 @@ def static_pair(Q, steps=300, dt=0.01, creep=0.0):
     loads = [cg.PointLoad([0], force=(-P_LOAD, Q), torque=-a * Q),
              cg.PointLoad([1], force=(P_LOAD, -Q), torque=-a * Q)]
     dyn = cg.DrivenDynamics(atoms, dt, loads=loads)
-    eng = dyn.engine
+    eng = view(dyn)
     assert eng.npairs == 1
-    eng.set_history([Q / p["kt"]], [1])
-    assert eng.compute(pair=True) == 0                 # initial forces with the preset spring
+    assert eng.set_history([Q / p["kt"]], [1]) == 0    # initial forces with the preset spring
     r0 = eng.pos[0] - eng.pos[1]
-    eng.store_pair = True
+    dyn.record_contacts(True)
     dyn.run(steps)
     _, _, _, _, st, fn, ft = eng.pairs()
     dr = eng.pos[0] - eng.pos[1] - r0
@@ -438,7 +439,7 @@ def closed_contact(dt, scheme, zeta_n, zeta_t, T=2.0):
     atoms.calc = cg.ChiralGranular(kn=1.0, kt=10.0, zeta_n=zeta_n, zeta_t=zeta_t, mu=10.0,
                                    eps=EPS)
     dyn = cg.DrivenDynamics(atoms, dt, scheme=scheme)
-    eng = dyn.engine
+    eng = view(dyn)
     nsteps = int(round(T / dt))
     assert abs(nsteps * dt - T) < 1e-12
     for _ in range(10):
@@ -511,7 +512,7 @@ def shifted_collisions(dt, scheme, zeta_n, ncopies=8, T=12.0):
                                    eps=0.6, nthreads=1)
     dyn = cg.DrivenDynamics(atoms, dt, scheme=scheme, check_timestep=False)
     dyn.run(int(round(T / dt)))
-    eng = dyn.engine
+    eng = view(dyn)
     assert eng.npairs == 0 or not np.any(eng.pairs()[4])     # all released
     return np.column_stack([eng.vel, eng.omega * eng.radius]).reshape(ncopies, 6)
 

@@ -71,7 +71,7 @@ def test_h5md_layout_and_roundtrip(tmp_path):
     assert [a.info["step"] for a in read_h5md(path, "::5")] == [0, 100, 200]
     with H5MDReader(path) as r:
         c = r.contacts(-1)
-        i, j, _, s, st, fn, ft = dyn.engine.pairs()
+        i, j, _, s, st, fn, ft = dyn.pair_history()
         m = st != 0
         assert np.array_equal(c["i"], i[m]) and np.array_equal(c["s"], s[m])
         assert np.array_equal(c["fn"], fn[m]) and np.all(np.abs(c["fn"]) > 0)

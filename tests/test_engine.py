@@ -4,7 +4,9 @@ import pytest
 from ase.optimize import FIRE
 
 import chiralgran as cg
+from chiralgran.observe import StressAverage, slab_regions
 from conftest import PAPER, driven_lattice
+from probe import view
 
 
 def random_packing(rng, n=60, L=(24.0, 20.0), tilt=0.0, radii=(1.0, 1.4), speed=0.05):
@@ -27,8 +29,7 @@ def test_momentum_conserved_without_drive_and_drag(rng):
     p0 = atoms.get_momenta().sum(0)
     dyn = cg.DrivenDynamics(atoms, 0.01)
     dyn.run(2000)
-    e = dyn.engine
-    _, _, _, _, st, _, _ = e.pairs()
+    _, _, _, _, st, _, _ = dyn.pair_history()
     assert (st > 0).sum() > 20, "the test needs many contacts"
     p1 = atoms.get_momenta().sum(0)
     # momentum: each pair force is applied with opposite signs; only round-off remains
@@ -36,16 +37,27 @@ def test_momentum_conserved_without_drive_and_drag(rng):
 
 
 def test_newton_third_law_pairwise(rng):
+    """Every contact force acts with opposite signs on its two discs (the net force is
+    zero), and the torques balance the moments of the pair forces, sum_i tau_i +
+    sum_pairs r_ij x f_ij = 0, which holds only for the lever arms a_i + a_j = d of the SM
+    torque formula.  Checked on the forces of a dynamics step (contacts recorded)."""
     atoms = random_packing(rng, n=60)
     atoms.calc = cg.ChiralGranular(**PAPER, eps=0.6)
     dyn = cg.DrivenDynamics(atoms, 0.01)
+    dyn.record_contacts(True)
     dyn.run(50)
     f = atoms.get_forces()
+    tau = atoms.calc.get_torques()
     assert np.abs(f.sum(0)).max() < 1e-14 * np.abs(f).sum()
-    # angular momentum about the origin: the torques balance the moments of the pair forces
-    # only for the a_i + a_j = d lever arms of the SM torque formula.
-    eng = dyn.engine
-    ii, jj, kk, _, st, _, _ = eng.pairs()
+    c = dyn.contacts(source="step")
+    assert len(c.i) > 10 and np.abs(c.ft).max() > 1e-4     # frictional contacts
+    scattered = np.zeros((len(atoms), 2))
+    np.add.at(scattered, c.i, c.force)
+    np.add.at(scattered, c.j, -c.force)
+    np.testing.assert_allclose(scattered, f[:, :2], rtol=0, atol=1e-14)
+    moment = (c.rij[:, 0] * c.force[:, 1] - c.rij[:, 1] * c.force[:, 0]).sum()
+    assert abs(moment) > 1e-4                              # not trivially zero
+    assert abs(tau.sum() + moment) < 1e-13 * np.abs(tau).sum()
 
 
 def _total_energy(atoms):
@@ -74,11 +86,11 @@ def test_energy_conservation_second_order(scheme):
 
         def obs():
             es.append(_total_energy(atoms))
-            ncontacts.append((dyn.engine.pairs()[4] > 0).sum())
+            ncontacts.append((dyn.pair_history()[4] > 0).sum())
 
         dyn.attach(obs, interval=int(0.5 / dt))
         dyn.run(int(200 / dt))
-        st = dyn.engine.pairs()[4]
+        st = dyn.pair_history()[4]
         assert not np.any(st >= 2), "no contact may slide in this test"
         assert min(ncontacts[1:]) == max(ncontacts[1:]) == 108, "no contact may open"
         errs.append(np.max(np.abs(np.array(es) - e0)) / e0)
@@ -89,26 +101,27 @@ def test_energy_conservation_second_order(scheme):
 
 # ---------------------------------------------------------------- two code paths
 def test_rebuild_every_step_matches_skin(rng):
+    """A list rebuilt every step (skin 0.05) and one rebuilt by the skin criterion (skin
+    0.3) give the same trajectory: the same positions up to lattice vectors (wrapping at
+    rebuilds), spins and velocities, to round-off."""
     atoms = random_packing(rng, n=60, tilt=0.2, speed=0.1)
     results = []
     for rebuild in (0, 1):
         a = atoms.copy()
         a.calc = cg.ChiralGranular(**PAPER, eps=0.6, skin=0.3 if rebuild == 0 else 0.05)
         dyn = cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(0.02, 1.0))
-        dyn.engine.rebuild_every = rebuild
+        view(dyn).set_integrator(0.01, False, dyn.max_overlap, rebuild)
         f0 = a.get_forces().copy()
         dyn.run(100)
-        results.append((f0, a.get_positions(wrap=False).copy(), dyn.engine.nbuilds,
-                        a.arrays["angles"].copy(), a.get_velocities()))
-    (f0a, pa, na, tha, va), (f0b, pb, nb, thb, vb) = results
+        results.append((f0, a.get_positions(wrap=False).copy(), view(dyn).nbuilds,
+                        a.arrays["angles"].copy(), a.get_velocities(), a.cell.array.copy()))
+    (f0a, pa, na, tha, va, ca), (f0b, pb, nb, thb, vb, cb) = results
     assert nb >= 100 > na
     np.testing.assert_allclose(f0a, f0b, rtol=0, atol=1e-15)
-    # positions may differ by lattice vectors (wrapping at rebuilds): compare minimum images
-    cell = cg.Cell.from_atoms(atoms)
-    H = np.asarray(atoms.cell)[:2, :2]
-    d = pa[:, :2] - pb[:, :2]
-    # the cell has moved with the drive but is identical in both runs
-    cellt = cg.Cell(np.asarray(results and atoms.cell)[:2, :2].T)
+    np.testing.assert_allclose(ca, cb, rtol=0, atol=1e-12)   # the same cell at the end
+    d = cg.Cell(ca[:2, :2].T).minimum_image(pa[:, :2] - pb[:, :2])
+    assert np.abs(d).max() < 1e-10
+    assert np.abs(pa - atoms.positions).max() > 0.3          # the discs did move
     assert np.abs(tha - thb).max() < 1e-10
     assert np.abs(va - vb).max() < 1e-10
 
@@ -131,9 +144,9 @@ def test_cell_minimum_image_matches_engine(rng):
     atoms = random_packing(rng, n=50, tilt=0.4)
     atoms.calc = cg.ChiralGranular(**PAPER)
     atoms.get_forces()
-    eng = atoms.calc.engine
+    eng = view(atoms.calc._engine)
     ii, jj, kk, *_ = eng.pairs()
-    H = eng.get_cell()[0]
+    H = eng.cell()[0]
     cell = cg.Cell(H)
     kk = kk.astype(int)
     k = np.column_stack([kk // 3 - 1, kk % 3 - 1])
@@ -146,8 +159,8 @@ def test_all_contacts_found_against_brute_force(rng):
     atoms = random_packing(rng, n=70, tilt=0.45)
     atoms.calc = cg.ChiralGranular(**PAPER)
     atoms.get_forces()
-    eng = atoms.calc.engine
-    cell = cg.Cell(eng.get_cell()[0])
+    eng = view(atoms.calc._engine)
+    cell = cg.Cell(eng.cell()[0])
     R = eng.radius
     i, j = np.triu_indices(len(R), 1)
     d = np.linalg.norm(cell.minimum_image(eng.pos[i] - eng.pos[j]), axis=1)
@@ -187,7 +200,7 @@ def test_frictionless_lattice_stays_affine_under_oscillatory_shear(scheme):
     atoms.calc = cg.ChiralGranular(**dict(PAPER, mu=0.0))
     dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(0.02, 1.0), scheme=scheme)
     X = atoms.positions[:, :2].copy()
-    rref = np.array([dyn.engine.rrefx, dyn.engine.rrefy])
+    rref = view(dyn).rref
     worst = fmax = 0.0
     for _ in range(20):
         dyn.run(37)
@@ -237,13 +250,13 @@ def test_check_state_sees_spins_and_velocities():
 def test_get_forces_does_not_advance_history():
     atoms, dyn = driven_lattice()
     dyn.run(250)
-    h0 = dyn.engine.pairs()[3].copy()
+    h0 = dyn.pair_history()[3].copy()
     for _ in range(3):
         atoms.get_forces()
         atoms.get_stress()
     atoms.positions[3, 0] += 1e-4     # forces a recomputation
     atoms.get_forces()
-    assert np.array_equal(h0, dyn.engine.pairs()[3])
+    assert np.array_equal(h0, dyn.pair_history()[3])
 
 
 def test_frictionless_forces_are_minus_energy_gradient(rng):
@@ -312,7 +325,7 @@ def test_boundary_shear_walls_follow_prescription():
     assert walls.sum() == 16
     X = atoms.positions[:, :2].copy()
     dyn = cg.DrivenDynamics(atoms, 0.01, drive=drive)
-    rref = np.array([dyn.engine.rrefx, dyn.engine.rrefy])
+    rref = view(dyn).rref
     dyn.run(123)
     t = dyn.time
     expect = X[walls].copy()
@@ -332,14 +345,14 @@ def test_boundary_shear_rejects_periodic_y():
 def test_step_strain_keeps_history_and_maps_positions():
     atoms, dyn = driven_lattice()
     dyn.run(300)
-    ii, jj, kk, s0, st0, _, _ = dyn.engine.pairs()
+    ii, jj, kk, s0, st0, _, _ = dyn.pair_history()
     H0 = np.asarray(atoms.cell)[:2, :2].T.copy()
     X = atoms.positions[:, :2].copy()
     F = dyn.apply_strain(3, 1e-4)
     np.testing.assert_allclose(np.asarray(atoms.cell)[:2, :2].T, F @ H0, atol=1e-13)
-    rref = np.array([dyn.engine.rrefx, dyn.engine.rrefy])
+    rref = view(dyn).rref
     np.testing.assert_allclose(atoms.positions[:, :2], rref + (X - rref) @ F.T, atol=1e-12)
-    ii2, jj2, kk2, s1, st1, _, _ = dyn.engine.pairs()
+    ii2, jj2, kk2, s1, st1, _, _ = dyn.pair_history()
     assert np.array_equal(s0, s1) and np.array_equal(st0, st1)
     dyn.run(100)   # runs on from the strained state
 
@@ -359,38 +372,71 @@ def test_region_stress_sums_to_total():
     """Sub-region IK stress: each contact gives half to the region of each of its discs,
     so slabs that tile the system add up to the whole-cell stress (time-accumulated too)."""
     atoms, dyn = driven_lattice(nx=8, ny=8)
-    eng = dyn.engine
-    y = eng.pos[:, 1]
+    y = atoms.positions[:, 1]
     region = np.minimum((y / y.max() * 4).astype(int), 3)
-    eng.set_regions(region, 4)
-    eng.want_stress = True
-    eng.accumulate = True
-    eng.reset_accumulators()
+    avg = StressAverage(dyn, regions=region).start()
     dyn.run(150)
-    np.testing.assert_allclose(eng.acc_region.sum(0), eng.acc_stress, rtol=1e-12, atol=1e-16)
-    assert eng.acc_time == pytest.approx(1.5)
-    assert np.all(np.abs(eng.acc_region[:, 0]) > 0.1 * np.abs(eng.acc_stress[0]) / 4)
+    avg.compute()
+    share = np.bincount(region) / len(atoms)
+    np.testing.assert_allclose((avg.region_mean * share[:, None, None]).sum(0), avg.mean,
+                               rtol=1e-12, atol=1e-16)
+    assert avg.time == pytest.approx(1.5)
+    assert np.all(np.abs(avg.region_mean[:, 0, 0]) > 0.1 * np.abs(avg.mean[0, 0]))
+
+
+def test_stress_observers_coexist():
+    """Two StressAverage objects on one dynamics have their own accumulators: one over 3.0
+    time units and one over the last 1.0 report their own windows and means (before the
+    engine split they shared one accumulator, and the first reported 1.0)."""
+    atoms, dyn = driven_lattice(nx=8, ny=8, eps=0.6, kt=10.0)
+    dyn.run(100)
+    long = StressAverage(dyn).start()
+    dyn.run(200)
+    short = StressAverage(dyn, regions=slab_regions(atoms, 2)).start()
+    dyn.run(100)
+    long.compute()
+    short.compute()
+    assert long.time == pytest.approx(3.0) and short.time == pytest.approx(1.0)
+    # the long window is the time-weighted mean of its parts: check it with a third
+    # observer over the first 2.0 of a replay
+    a2, d2 = driven_lattice(nx=8, ny=8, eps=0.6, kt=10.0)
+    d2.run(100)
+    first = StressAverage(d2).start()
+    d2.run(200)
+    first.compute()
+    np.testing.assert_allclose(long.mean, (2.0 * first.mean + 1.0 * short.mean) / 3.0,
+                               rtol=1e-10, atol=1e-16)
+    assert not np.allclose(first.mean, short.mean, rtol=1e-6)   # the windows differ
+    # the region observer saw the same cell stress as a cell-only one would
+    np.testing.assert_allclose(short.region_mean.mean(0), short.mean, rtol=1e-9)
 
 
 def test_stress_average_of_slabs_equals_cell_for_uniform_drive():
     """A perfect lattice under uniform SLLOD shear is homogeneous: every slab has the cell's
     time-averaged stress, and the cell average equals the mean of per-step stresses."""
-    from chiralgran.observe import StressAverage, slab_regions
     atoms, dyn = driven_lattice(nx=8, ny=8)
     dyn.run(200)
     avg = StressAverage(dyn, regions=slab_regions(atoms, 4)).start()
     samples = []
     area = atoms.get_volume()
-    dyn.attach(lambda: samples.append(-dyn.engine.stress_raw / area), interval=1)
+    dyn.record_contacts(True)
+    dyn.attach(lambda: samples.append(_step_stress(dyn, area)), interval=1)
     dyn.run(100)
     avg.compute()
     np.testing.assert_allclose(avg.region_mean, np.broadcast_to(avg.mean, (4, 2, 2)),
                                rtol=1e-9, atol=1e-13)
-    # the per-step stresses of the dynamics (one observer call per step) average to the same
-    # (the cell area is constant under simple shear)
+    # the per-step stresses of the dynamics (one observer call per step, from the pair
+    # forces of each step) average to the same (the cell area is constant under simple
+    # shear)
     assert len(samples) == 100
     np.testing.assert_allclose(np.mean(samples, axis=0), avg.mean, rtol=1e-12)
     assert avg.mean[0, 0] < 0 and avg.components.shape == (4,)
+
+
+def _step_stress(dyn, area):
+    """IK stress of the last step from its recorded pair forces."""
+    c = dyn.contacts(source="step")
+    return -np.einsum("ma,mb->ab", c.force, c.rij) / area
 
 
 @pytest.mark.parametrize("frame, spin", [("flow", -0.5), ("lab", 0.0)])
@@ -423,10 +469,10 @@ def test_calc_set_between_runs_recomputes_the_forces():
     probe = atoms.copy()
     probe.calc = cg.ChiralGranular(kn=2.5, mu=0.0, zeta_n=0.3)
     f_new = probe.get_forces()[:, :2]
-    assert np.abs(f_new - dyn.engine.forces).max() > 1e-3     # the parameters matter
-    v0 = dyn.engine.vel.copy()
+    eng = view(dyn)
+    assert np.abs(f_new - eng.forces).max() > 1e-3     # the parameters matter
+    v0 = eng.vel.copy()
     dyn.run(1)
-    eng = dyn.engine
     expect = v0 + 0.5 * 0.01 * (f_new + eng.forces) / eng.mass[:, None]
     np.testing.assert_allclose(eng.vel, expect, rtol=0, atol=1e-14)
 

@@ -13,8 +13,10 @@ import pytest
 import chiralgran as cg
 from chiralgran import measure, strain, theory
 from chiralgran.cli import main
-from chiralgran.measure import ElasticTensor, EmergentSpin, block_average, fit_slope, restore_state, static_elastic_tensor
 from chiralgran.build import lattice_scene
+from chiralgran.measure import (ElasticTensor, EmergentSpin, StressStrainSeries, block_average,
+                                fit_elastic_tensor, fit_slope, named_moduli,
+                                static_elastic_tensor)
 
 FAST = dict(step=1e-6, nsteps=2, relax=5, average=5, equilibrate=100, nblocks=5)
 
@@ -62,14 +64,58 @@ def test_basis_round_trip():
 
 
 def test_moduli_from_C():
-    et = ElasticTensor()
-    et._done = True
-    et._C = np.arange(16.0).reshape(4, 4)
-    et._Cerr = np.ones((4, 4))
-    m = et.moduli
+    m = named_moduli(np.arange(16.0).reshape(4, 4))
     assert (m["B"], m["Lambda"], m["A"], m["Gamma"]) == (0, 1, 4, 5)
     assert (m["G1"], m["G2"]) == (10, 15)
     assert m["Ke"] + m["Ko"] == 11 and m["Ke"] - m["Ko"] == 14
+
+
+def _synthetic_series(C, levels, nper=20, noise=0.0, seed=0, oscillation=1e-3):
+    """A stress-strain series of a linear law sigma = p0 + C e with a common oscillating
+    part (the drive, removed by the baseline subtraction) and optional noise."""
+    rng = np.random.default_rng(seed)
+    x = np.asarray(levels, float)
+    p0 = np.array([-0.01, 0.0, 2e-3, 1e-3])
+    wave = oscillation * np.sin(np.arange(len(x) * nper)).reshape(len(x), nper, 1)
+    base = p0 + wave + noise * rng.normal(size=(len(x), nper, 4))
+    runs = {b: p0 + wave + x[:, None, None] * C[:, b] + noise * rng.normal(size=(len(x), nper, 4))
+            for b in range(4)}
+    return StressStrainSeries(strains=x, baseline=base, runs=runs,
+                              baseline_spin=np.zeros((len(x), nper)))
+
+
+def test_fit_recovers_a_synthetic_linear_law():
+    """The fit of C is a pure function of the series: exact for a noise-free linear law
+    (any C, including odd and anisotropic parts), with the baseline's oscillation removed,
+    the prestress recovered, and errors that cover the truth when there is noise."""
+    rng = np.random.default_rng(4)
+    C = rng.normal(size=(4, 4))
+    fit = fit_elastic_tensor(_synthetic_series(C, [1e-6, 2e-6, 3e-6, 4e-6]))
+    assert np.allclose(fit.C, C, rtol=1e-6, atol=1e-9)
+    assert np.allclose(fit.intercept, 0.0, atol=1e-12)
+    assert fit.prestress[0] == pytest.approx(-0.01, abs=1e-4) and fit.linear
+    noisy = fit_elastic_tensor(_synthetic_series(C, np.arange(1, 5) * 1e-3, noise=1e-5,
+                                                 seed=5), nblocks=5)
+    z = np.abs(noisy.C - C) / noisy.C_err
+    assert np.all(noisy.C_err > 0) and np.median(z) < 2.0 and z.max() < 5.0
+    # a response that saturates (non-linear) is flagged
+    x = np.array([1.0, 2.0, 3.0, 4.0]) * 1e-6
+    bent = _synthetic_series(np.eye(4), x)
+    bent.runs = {b: r - 3e5 * (x ** 2)[:, None, None] * np.eye(4)[b] for b, r in
+                 bent.runs.items()}
+    assert not fit_elastic_tensor(bent).linear
+
+
+def test_series_round_trip_and_refit(tmp_path, chiral):
+    """The measured series saves to JSON and refits to the same C, to the last bit."""
+    path = chiral.stress_strain.save(str(tmp_path / "series.json"))
+    back = StressStrainSeries.load(path)
+    et = ElasticTensor.from_series(back)
+    assert np.array_equal(et.C, chiral.C, equal_nan=True)
+    assert np.array_equal(et.C_err, chiral.C_err, equal_nan=True)
+    assert et.Omega == chiral.Omega and et.mean_fn == chiral.mean_fn
+    with pytest.raises(ValueError, match="not a chiralgran stress-strain series"):
+        StressStrainSeries.from_dict({"schema": "x"})
 
 
 def test_block_average_and_fit():
@@ -97,12 +143,32 @@ def test_restore_state_bit_for_bit():
     atoms = lattice_scene(4, 4, eps=0.6, kt=10)
     dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
     dyn.run(2000)
-    s0 = measure.clone_state(dyn.engine)
+    s0 = dyn.get_state()
     dyn.run(1000)
-    pos, th = dyn.engine.pos.copy(), dyn.engine.theta.copy()
-    restore_state(dyn, s0)
+    pos, th = atoms.positions.copy(), atoms.arrays["angles"].copy()
+    dyn.set_state(s0)
+    assert not np.array_equal(atoms.positions, pos)        # the atoms went back too
     dyn.run(1000)
-    assert np.array_equal(dyn.engine.pos, pos) and np.array_equal(dyn.engine.theta, th)
+    assert np.array_equal(atoms.positions, pos) and np.array_equal(atoms.arrays["angles"], th)
+
+
+def test_contact_statistics_do_not_perturb_a_run_with_drag():
+    """The protocol's contact statistics evaluate the state without touching the
+    integrator: with zeta > 0 (velocity-dependent one-body forces) the run after them is
+    bit-identical to the run without them.  (Before the engine split they overwrote the
+    one-body buffer: velocities moved by ~5e-7 after one step.)"""
+    atoms = lattice_scene(8, 8, eps=0.6, kt=10, zeta=0.5)
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
+    dyn.run(250)
+    s0 = dyn.get_state()
+    dyn.run(100)
+    ref = atoms.get_momenta().copy(), atoms.arrays["angular_velocities"].copy()
+    dyn.set_state(s0)
+    fn, bond, n = measure.contact_statistics(dyn)
+    assert n > 2 * len(atoms) and 0 < fn < 2.0 - cg.build.lattice_spacing(0.92) + 0.01
+    dyn.run(100)
+    assert np.array_equal(atoms.get_momenta(), ref[0])
+    assert np.array_equal(atoms.arrays["angular_velocities"], ref[1])
 
 
 # ---------------------------------------------------------------------- frictionless
@@ -144,7 +210,9 @@ def test_chiral_lattice_has_odd_modulus(chiral):
     assert abs(m["A"]) < 1e-3 * m["Ko"]
     assert abs(chiral.prestress[1]) < 1e-9               # tau0 = 0
     assert chiral.linear
-    assert chiral.Ko_predicted == pytest.approx(0.4 * chiral.G)
+    # Eq. 4: Ko = mu (1 - eps) G = 0.4 G; measured 0.4145 G on this lattice
+    assert m["Ko"] == pytest.approx(chiral.Ko_predicted, rel=0.06)
+    assert chiral.Ko_predicted == pytest.approx(0.4 * chiral.G, rel=1e-12)
     d = chiral.to_dict()
     for k in ("C", "C_err", "B", "A", "G1", "G2", "Ke", "Ko", "Omega", "Ko_predicted",
               "mean_fn", "parameters", "protocol"):
@@ -158,6 +226,20 @@ def test_chiral_lattice_has_odd_modulus(chiral):
         chiral.mean_fn = 0.0
     with pytest.raises(RuntimeError):
         ElasticTensor().mean_fn
+
+
+def test_headline_Ko_over_G_and_isotropic_shear():
+    """The headline numbers of ``chiralgran moduli`` (docs/validation.md, Default scene:
+    Ko/G = 0.4145, G1 = 0.4229, G2 = 0.4235) on the smallest lattice that gives the same
+    digits: a perfect driven lattice is exactly periodic, so 4x4 equals 8x8 to 4 digits.
+    Ko/G within 2 %, G1 = G2 within 0.5 %, G within 1 % of 0.4232."""
+    et = ElasticTensor(step=1e-6, nsteps=4, relax=20, average=20, equilibrate=200,
+                       modes=(2, 3)).compute(lattice_scene(4, 4, eps=0.6, kt=10))
+    m = et.moduli
+    assert et.linear and et.Omega < 0
+    assert et.Ko_over_G == pytest.approx(0.4145, rel=0.02)
+    assert m["G1"] == pytest.approx(m["G2"], rel=0.005)
+    assert et.G == pytest.approx(0.4232, rel=0.01)
 
 
 def test_passive_lattice_has_no_odd_modulus():

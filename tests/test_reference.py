@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import chiralgran as cg
+from probe import view
 from reference import SCHEMES, drive_rates, reference_forces, reference_step, state_from_engine
 
 #: drive-rate convention of the engine (reference.drive_rates).  NOTE docs/model.md states
@@ -26,13 +27,18 @@ CONTACT = dict(kn=1.0, kt=2.0, zeta_n=0.3, zeta_t=0.2, mu=0.4, eps=0.5)
 
 def packing(seed=1, n_side=8, vscale=0.15, wscale=0.3, **params):
     """n_side^2 discs (radii 1 and 1.4) on a jittered lattice of a tilted cell, overlapping
-    (lattice spacing 2.44 < 2 x 1.4), with random velocities and spins."""
+    (lattice spacing 2.44 < 2 x 1.4), with random velocities and spins; the two rows along
+    the y boundary are large discs, so n_side contacts cross the sheared boundary."""
     rng = np.random.default_rng(seed)
     n = n_side * n_side
     frac = (np.stack(np.meshgrid(np.arange(n_side), np.arange(n_side), indexing="ij"), -1)
             .reshape(-1, 2) + 0.5 + rng.uniform(-0.04, 0.04, (n, 2))) / n_side
     H = np.array([[L_CELL, TILT * L_CELL], [0.0, L_CELL]])      # columns = cell vectors
     radii = np.where(rng.random(n) < 0.5, 1.0, 1.4)
+    # the rows next to the y boundary are all large discs, so that every pair across the
+    # sheared boundary touches (Lees-Edwards image offset and image velocity in the pair loop)
+    row = np.arange(n) % n_side
+    radii[(row == 0) | (row == n_side - 1)] = 1.4
     atoms = cg.build.discs(frac @ H.T, radii, H.T)              # ASE rows = vectors
     atoms.set_velocities(np.column_stack([rng.normal(0, vscale, (n, 2)), np.zeros(n)]))
     atoms.arrays["angular_velocities"][:] = rng.normal(0, wscale, n)
@@ -42,16 +48,16 @@ def packing(seed=1, n_side=8, vscale=0.15, wscale=0.3, **params):
     return atoms
 
 
-def dynamics(case, scheme, warm=30, seed=1):
+def dynamics(case, scheme, warm=30, seed=1, **model):
     """case "plain": contacts only; "driven": oscillatory shear (Lees-Edwards, SLLOD),
     translational and rotational drag (flow frame) and constant loads (force and torque);
     "driven-lab": the same with the rotational drag in the lab frame."""
     if case == "plain":
-        atoms = packing(seed)
+        atoms = packing(seed, **model)
         dyn = cg.DrivenDynamics(atoms, DT, scheme=scheme)
     else:
         frame = "lab" if case == "driven-lab" else "flow"
-        atoms = packing(seed, zeta=0.2, zeta_r=0.1, rotational_drag=frame)
+        atoms = packing(seed, zeta=0.2, zeta_r=0.1, rotational_drag=frame, **model)
         dyn = cg.DrivenDynamics(atoms, DT, scheme=scheme,
                                 drive=cg.OscillatoryShear(amplitude=0.05, period=5.0),
                                 loads=[cg.PointLoad([0, 5, 7], force=(0.05, -0.02), torque=0.01)])
@@ -76,21 +82,40 @@ def engine_contacts(eng):
 
 
 # ----------------------------------------------------------------------------- (a) one step
-@pytest.mark.parametrize("case", ["plain", "driven", "driven-lab"])
-@pytest.mark.parametrize("scheme", SCHEMES)
-def test_step_matches_reference(scheme, case):
-    atoms, dyn = dynamics(case, scheme)
-    eng = dyn.engine
-    # all kinds of open contacts are present: sticking (1), sliding sense +1 (2), -1 (3)
+VARIANTS = {"force": {}, "velocity": dict(sense="velocity"),
+            "centre-velocity": dict(sense="centre-velocity"),
+            "spring-cap": dict(sense="velocity", truncation="spring")}
+
+
+#: (case, scheme, contact-law variant): every case and scheme with the default law, and
+#: every variant of docs/model.md ("Chiral sense") on the plain and driven cases
+STEP_CASES = ([(c, s, "force") for c in ("plain", "driven", "driven-lab") for s in SCHEMES]
+              + [(c, "verlet", v) for c in ("plain", "driven")
+                 for v in ("velocity", "centre-velocity", "spring-cap")])
+
+
+@pytest.mark.parametrize("case, scheme, variant", STEP_CASES)
+def test_step_matches_reference(scheme, case, variant):
+    """One step of engine and reference from the same state."""
+    atoms, dyn = dynamics(case, scheme, **VARIANTS[variant])
+    eng = view(dyn)
+    # all kinds of closed contacts are present: sticking (1), sliding sense +1 (2), -1 (3)
     codes = np.array([c for _, c, _, _ in engine_contacts(eng).values()])
     for code in (1, 2, 3):
         assert np.sum(codes == code) >= 5, f"too few contacts with state {code}: {np.bincount(codes)}"
     # rebuild (wrap) now so that no particle is wrapped inside the compared step (wrapping
     # mid-step is tested separately below); the history is carried over by the rebuild
-    eng.build()
+    eng.rebuild_list()
     state, params = state_from_engine(eng)
     params["rates"] = ENGINE_RATES
-    eng.store_pair = True
+    # ... and across the sheared y boundary (image ky != 0: the Lees-Edwards image offset
+    # and image velocity enter the pair loop) every kind of contact is present too
+    ii, jj, kk, _, st, _, _ = eng.pairs()
+    across = (kk.astype(int) % 3 != 1) & (st != 0)
+    for code in (1, 2, 3):
+        assert np.sum(st[across] == code) >= 1, \
+            f"no contact with state {code} across the y boundary: {np.bincount(st[across])}"
+    dyn.record_contacts(True)
     dyn.run(1)
     new = reference_step(state, params, DT, scheme)
     g = eng.get_state()
@@ -129,8 +154,8 @@ def test_engine_drive_rates_are_not_the_analytic_ones():
     while it agrees with the discrete rates to round-off (test above).  Update the document
     or the engine, then ENGINE_RATES and this test."""
     atoms, dyn = dynamics("driven", "verlet")
-    eng = dyn.engine
-    eng.build()
+    eng = view(dyn)
+    eng.rebuild_list()
     state, params = state_from_engine(eng)
     params["rates"] = "analytic"
     dyn.run(1)
@@ -152,7 +177,7 @@ def test_wrap_during_step_keeps_lees_edwards_images():
     atoms.set_velocities([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
     atoms.calc = cg.ChiralGranular(kn=1.0, kt=2.0, mu=0.4)
     dyn = cg.DrivenDynamics(atoms, DT, drive=cg.OscillatoryShear(amplitude=0.2, period=2.0))
-    eng = dyn.engine
+    eng = view(dyn)
     for step in range(400):
         state, params = state_from_engine(eng)
         params["rates"] = ENGINE_RATES
@@ -187,7 +212,7 @@ def test_calculator_matches_reference_forces(case):
     sig = atoms.calc.get_stress_full()
     voigt = atoms.get_stress()
     energy = atoms.get_potential_energy()
-    state, params = state_from_engine(dyn.engine)
+    state, params = state_from_engine(view(dyn))
     params["rates"] = ENGINE_RATES
     ref = reference_forces(state, params)
     assert np.all(f[:, 2] == 0.0)
@@ -207,8 +232,8 @@ def test_calculator_after_dynamics_step(scheme):
     scheme's velocities and the updated history), and stress_full is a fresh evaluation at
     the full-step state."""
     atoms, dyn = dynamics("plain", scheme)
-    eng = dyn.engine
-    eng.build()
+    eng = view(dyn)
+    eng.rebuild_list()
     state, params = state_from_engine(eng)
     dyn.run(1)
     new = reference_step(state, params, DT, scheme)
@@ -234,7 +259,8 @@ def test_property_query_does_not_perturb_dynamics(case):
         if query:
             atoms.calc.get_stress_full()
         dyn.run(5)
-        out.append((dyn.engine.pos.copy(), dyn.engine.vel.copy(), dyn.engine.omega.copy()))
+        eng = view(dyn)
+        out.append((eng.pos, eng.vel, eng.omega))
     for a, b in zip(*out):
         assert np.array_equal(a, b), f"max difference {np.max(np.abs(a - b)):.3e}"
 
@@ -247,14 +273,15 @@ def test_newton_third_law_and_angular_momentum(scheme):
     sums, sum tau = S_xy - S_yx, S_ab = sum_contacts f^a r^b (angular momentum of the
     isolated system is conserved)."""
     atoms, dyn = dynamics("plain", scheme)
-    eng = dyn.engine
+    eng = view(dyn)
     f, tau = eng.forces, eng.torques
     assert np.max(np.abs(f.sum(0))) <= 1e-14 * np.abs(f).sum()
-    assert eng.compute(stress=True) == 0
-    S = eng.stress_raw
-    torque_sum = eng.torques.sum()
-    assert abs(torque_sum - (S[0, 1] - S[1, 0])) <= 1e-13 * np.abs(eng.torques).sum()
-    assert abs(torque_sum) > 1e-6 * np.abs(eng.torques).sum()   # not trivially zero
+    code, ev = eng.evaluation(stress=True)
+    assert code == 0
+    S = ev.stress_raw
+    torque_sum = ev.torques.sum()
+    assert abs(torque_sum - (S[0, 1] - S[1, 0])) <= 1e-13 * np.abs(ev.torques).sum()
+    assert abs(torque_sum) > 1e-6 * np.abs(ev.torques).sum()   # not trivially zero
     # momentum of the isolated system is conserved by the dynamics to round-off
     p0 = (eng.mass[:, None] * eng.vel).sum(0)
     dyn.run(20)
@@ -267,15 +294,16 @@ def test_pair_forces_antisymmetric_under_relabeling():
     from the other side (i <-> j), with the same history (s is symmetric under i <-> j:
     n, t and v_c change sign, vt does not); every disc must get the same force and torque."""
     atoms, dyn = dynamics("plain", "verlet")
-    eng = dyn.engine
-    assert eng.compute() == 0
-    f0, tau0 = eng.forces.copy(), eng.torques.copy()
+    eng = view(dyn)
+    code, ev = eng.evaluation()
+    assert code == 0
+    f0, tau0 = ev.forces, ev.torques
     hist = {k: (s, c) for k, (s, c, _, _) in engine_contacts(eng).items()}
     perm = np.arange(len(atoms))[::-1]                  # new index a holds old disc perm[a]
     swapped = atoms[perm]
     swapped.calc = cg.ChiralGranular(**CONTACT)
-    e2 = swapped.calc.get_engine(swapped)
-    assert e2.compute() == 0                            # builds the list (history empty)
+    e2 = view(swapped.calc._engine_for(swapped))
+    assert e2.prepare() == 0                            # builds the list (history empty)
     ii, jj, _, _, _, _, _ = e2.pairs()
     ss, st = np.zeros(len(ii)), np.zeros(len(ii), np.uint8)
     flipped = 0
@@ -285,7 +313,8 @@ def test_pair_forces_antisymmetric_under_relabeling():
         ss[q], st[q] = s, c
         flipped += (c != 0) and i > j
     assert flipped == len(hist) > 30                    # every contact seen from the other side
-    e2.set_history(ss, st)
-    assert e2.compute() == 0
-    close(e2.forces[np.argsort(perm)], f0, scale(f0), "forces after relabeling")
-    close(e2.torques[np.argsort(perm)], tau0, scale(tau0), "torques after relabeling")
+    assert e2.set_history(ss, st) == 0
+    code, ev2 = e2.evaluation()
+    assert code == 0
+    close(ev2.forces[np.argsort(perm)], f0, scale(f0), "forces after relabeling")
+    close(ev2.torques[np.argsort(perm)], tau0, scale(tau0), "torques after relabeling")

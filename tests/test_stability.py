@@ -11,13 +11,14 @@ import pytest
 import chiralgran as cg
 from chiralgran import defaults, theory
 from chiralgran.dynamics import SimulationError
+from probe import view
 
 LAW = dict(kn=1.0, zeta_n=1.0, zeta_t=0.5, mu=1.0, eps=0.6)
 
 
 def _peculiar_momentum(eng):
     L = eng.velocity_gradient(0)
-    c = eng.vel - (eng.pos - np.array([eng.rrefx, eng.rrefy])) @ L.T
+    c = eng.vel - (eng.pos - eng.rref) @ L.T
     return (eng.mass[:, None] * c).sum(0)
 
 
@@ -50,7 +51,7 @@ def test_peculiar_momentum_conserved_across_lees_edwards_wraps(scheme, zeta):
     atoms.set_velocities(v)
     atoms.calc = cg.ChiralGranular(kt=10.0, eps=0.5, zeta=zeta, nthreads=1)
     dyn = cg.DrivenDynamics(atoms, 0.02, drive=cg.OscillatoryShear(0.05, 3.0), scheme=scheme)
-    eng = dyn.engine
+    eng = view(dyn)
     p0 = _peculiar_momentum(eng)
     dyn.run(3000)
     assert eng.nbuilds > 3            # wraps happened at the rebuilds
@@ -59,20 +60,47 @@ def test_peculiar_momentum_conserved_across_lees_edwards_wraps(scheme, zeta):
     assert np.abs(p1 - p0).max() < 1e-12 * scale
 
 
-def test_nonfinite_state_stops_with_step_and_particle():
+@pytest.mark.parametrize("what", ["vel", "omega"])
+def test_nonfinite_state_stops_with_step_and_particle(what):
+    """A NaN velocity or spin (corrupted behind the dynamics' back) stops the next step
+    with a SimulationError naming the step and a particle in contact with the bad one
+    (a NaN spin used to run on with NaN angles: the guard only probed velocities)."""
     atoms = _lattice(kt=10.0)
     dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
     dyn.run(20)
-    eng = dyn.engine
-    eng.vel[7, 0] = np.nan             # corrupt the engine state behind the dynamics' back
+    eng = view(dyn)
+    bad = eng.vel if what == "vel" else eng.omega
+    if what == "vel":
+        bad[7, 0] = np.nan
+    else:
+        bad[7] = np.nan
+    eng.modify(**{what: bad})
     ii, jj, _, _, _, _, _ = eng.pairs()
     suspects = {7} | set(jj[ii == 7].tolist()) | set(ii[jj == 7].tolist())
-    with pytest.raises(SimulationError, match=r"step 21: non-finite velocity of particle "
-                                              r"(\d+)") as exc:
+    with pytest.raises(SimulationError, match=r"step 21: non-finite velocity or spin of "
+                                              r"particle (\d+)") as exc:
         dyn.run(10)
     named = int(str(exc.value).split("particle ")[1].split(":")[0])
     assert named in suspects
     assert dyn.nsteps == 21
+
+
+def test_nonfinite_spin_of_a_free_disc_is_caught():
+    """A NaN spin on a disc without contacts does not reach any force or velocity; the
+    guard probes the spins too, so the run stops at the next step naming the disc (it used
+    to run on with NaN angles)."""
+    atoms = cg.build.discs([[5.0, 5.0], [12.0, 12.0]], 1.0, (20.0, 20.0))
+    atoms.calc = cg.ChiralGranular(**LAW, kt=10.0)
+    dyn = cg.DrivenDynamics(atoms, 0.01)
+    dyn.run(5)
+    eng = view(dyn)
+    w = eng.omega
+    w[1] = np.nan
+    eng.modify(omega=w)
+    with pytest.raises(SimulationError, match=r"step 6: non-finite velocity or spin of "
+                                              r"particle 1"):
+        dyn.run(100)
+    assert dyn.nsteps == 6
 
 
 def test_overlap_beyond_limit_names_step_and_pair():
@@ -96,7 +124,7 @@ def test_too_large_timestep_blows_up_and_is_caught(scheme):
     dyn = cg.DrivenDynamics(atoms, 0.2, drive=cg.OscillatoryShear(1e-3, 1.0), scheme=scheme,
                             check_timestep=False)
     with pytest.raises(SimulationError, match=r"step \d+: (overlap .* between particles \d+ "
-                                              r"and \d+|non-finite velocity of particle \d+)"):
+                                              r"and \d+|non-finite velocity or spin of particle \d+)"):
         dyn.run(5000)
     assert dyn.nsteps < 5000
 
@@ -113,9 +141,9 @@ def test_largest_accepted_timestep_is_stable_on_dense_lattice(scheme, kt):
         dyn = cg.DrivenDynamics(atoms, dt, drive=cg.OscillatoryShear(1e-3, 1.0),
                                 scheme=scheme)
     dyn.run(3000)
-    eng = dyn.engine
+    eng = view(dyn)
     L = eng.velocity_gradient(0)
-    pec = eng.vel - (eng.pos - np.array([eng.rrefx, eng.rrefy])) @ L.T
+    pec = eng.vel - (eng.pos - eng.rref) @ L.T
     assert np.isfinite(pec).all() and np.abs(pec).max() < 1e-3
     with pytest.raises(ValueError, match=r"exceeds the stability estimate [\d.]+ by more "
                                          r"than 1.2 x \(limit [\d.]+;.*kt=.*use dt <= [\d.]+"):
@@ -134,7 +162,7 @@ def _binary_energy_ratio(dt, kt, scheme):
         dyn.run(int(np.ceil(30.0 / dt)))
     except SimulationError:
         return np.inf
-    e = dyn.engine
+    e = view(dyn)
     ke = 0.5 * (e.mass * (e.vel ** 2).sum(1)).sum() + 0.5 * (e.inertia * e.omega ** 2).sum()
     return ke / ke0
 
@@ -186,7 +214,7 @@ def test_rotational_drag_enters_the_timestep_check(scheme):
         with pytest.warns(cg.TimestepWarning, match="above half the stability estimate"):
             dyn = cg.DrivenDynamics(_lattice(**mid), 0.01, drive=drive, scheme=scheme)
         dyn.run(3000)
-        assert np.isfinite(dyn.engine.omega).all() and np.abs(dyn.engine.omega).max() < 0.1
+        assert np.isfinite(view(dyn).omega).all() and np.abs(view(dyn).omega).max() < 0.1
     else:
         # the predicted drag velocity halves the explicit-drag limit (theory docstring)
         _refused_and_blows_up(mid, scheme, drive, r"exceeds the stability estimate")

@@ -82,12 +82,11 @@ def test_mean_normal_force_per_contact():
     atoms = lattice_scene(4, 4, phi=0.92, eps=0.6, kt=10.0)
     dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
     dyn.run(50 * 100)
-    eng = dyn.engine
-    eng.store_pair = True
+    dyn.record_contacts(True)
     fns, ft0 = [], []
 
     def obs():
-        ii, jj, _, _, _, fn, ft = eng.pairs()
+        ii, jj, _, _, _, fn, ft = dyn.pair_history()
         on = fn != 0.0
         fns.append(np.abs(fn[on]).mean())
         ft0.append(ft[on & ((ii == 0) | (jj == 0))].sum())

@@ -1,13 +1,10 @@
-"""Measurements on driven packings (the *measure* layer): elastic tensor and emergent spin.
-
-Freud style: configure an object with the protocol, call ``compute(atoms)`` (returns
-``self``), read the results as properties.  ``elastic_tensor(atoms, ...)`` and
-``emergent_spin(atoms, ...)`` are function wrappers.
+"""The time-averaged elastic tensor of a driven packing: protocol + fit.
 
 Protocol of :class:`ElasticTensor` (SM "Measurement protocol and results"):
 
-1. drive the packing by oscillatory shear (SLLOD, ``OscillatoryShear``) for
-   ``equilibrate`` periods and store the full engine state S0;
+1. drive the packing (SLLOD ``OscillatoryShear`` by default, or any periodic drive such as
+   ``BoundaryShear``) for ``equilibrate`` periods and store the full state S0
+   (``DrivenDynamics.get_state``);
 2. **baseline**: from S0, run the unstrained system for the whole measurement time and
    record the stress averaged over every drive period;
 3. for each basis strain e_b (b in ``modes``): restore S0, then for every strain level
@@ -20,6 +17,12 @@ Protocol of :class:`ElasticTensor` (SM "Measurement protocol and results"):
 5. column b of C is the least-squares slope of each stress component against strain,
    fitted through the points and the origin (the baseline itself).
 
+Steps 1-4 run through :meth:`DrivenDynamics.run` with a
+:class:`~chiralgran.observe.StressAverage` (so attached observers, trajectories and
+``nsteps`` behave as in any run) and produce a
+:class:`~chiralgran.measure.series.StressStrainSeries`; step 5 is the pure function
+:func:`~chiralgran.measure.fit.fit_elastic_tensor` of that series.
+
 Stress is the Irving-Kirkwood contact stress sigma = -(1/A) sum f_ij r_ij (negative under
 compression), split as (s0, s1, s2, s3) by :func:`chiralgran.strain.stress_components`.
 Angles are counterclockwise positive, so a clockwise spin has Omega < 0.
@@ -31,217 +34,34 @@ import warnings
 
 import numpy as np
 
-from . import theory
-from .calculator import ChiralGranular
-from .drives import OscillatoryShear
-from .dynamics import DrivenDynamics, SimulationError
-from .strain import STRAIN_NAMES, STRESS_NAMES, stress_components
+from .. import theory
+from ..calculator import ChiralGranular
+from ..drives import Drive, OscillatoryShear
+from ..dynamics import DrivenDynamics
+from ..observe import StressAverage
+from ..strain import STRAIN_NAMES, STRESS_NAMES
+from .fit import MODULI, block_average, fit_elastic_tensor, named_moduli, named_moduli_err
+from .series import StressStrainSeries
+from .spin import check_dyn_atoms, layers, progress, steps_per_period
 
-__all__ = ["ElasticTensor", "EmergentSpin", "elastic_tensor", "emergent_spin",
-           "LinearityWarning", "block_average", "fit_slope",
-           "clone_state", "restore_state", "MODULI"]
-
-#: named moduli: name -> how it is read from C (SM Eq. constitutive_full)
-MODULI = ("B", "Lambda", "A", "Gamma", "G1", "G2", "Ke", "Ko")
+__all__ = ["ElasticTensor", "elastic_tensor", "static_elastic_tensor", "LinearityWarning",
+           "contact_statistics"]
 
 
 class LinearityWarning(UserWarning):
     """The per-step stress increments disagree: the steps are not in the linear regime."""
 
 
-# ---------------------------------------------------------------------- helpers
-def clone_state(engine):
-    """Full engine state (positions, velocities, spins, cell, drive, contact history)."""
-    return engine.get_state()
+def contact_statistics(dyn):
+    """(mean |f_n|, mean bond length, number) over the closed contacts of the current
+    state (no side effect on the run)."""
+    c = dyn.contacts()
+    if len(c.i) == 0:
+        return 0.0, np.nan, 0
+    return (float(np.abs(c.fn).mean()), float(np.linalg.norm(c.rij, axis=1).mean()),
+            int(len(c.i)))
 
 
-def restore_state(dyn, state):
-    """Put ``state`` (from :func:`clone_state`) back into ``dyn``'s engine, including the
-    Verlet list with its tangential history, and sync the atoms.  Bit-for-bit: the run
-    continues exactly as the original did (tests/test_measure.py)."""
-    dyn.engine.set_state(state)
-    dyn._pull()
-
-
-def block_average(x, nblocks=5):
-    """Mean of ``x`` along axis 0 and its standard error from ``nblocks`` contiguous blocks
-    (the trailing remainder is dropped for the error).  With fewer than 2 blocks the
-    error is NaN."""
-    x = np.asarray(x, float)
-    mean = x.mean(axis=0)
-    nb = int(min(nblocks, len(x)))
-    if nb < 2:
-        return mean, np.full_like(mean, np.nan)
-    m = len(x) // nb
-    blocks = x[: nb * m].reshape(nb, m, *x.shape[1:]).mean(axis=1)
-    return mean, blocks.std(axis=0, ddof=1) / np.sqrt(nb)
-
-
-def fit_slope(x, y, yerr=None):
-    """Least-squares slope of y against x (free intercept).
-
-    Returns (slope, slope_err, intercept).  The error combines the propagated point
-    errors and, with more than two points, the scatter of the residuals (which measures
-    nonlinearity as well as noise)."""
-    x = np.asarray(x, float)
-    y = np.asarray(y, float)
-    dx = x - x.mean()
-    sxx = (dx**2).sum()
-    w = dx / sxx
-    slope = (w[:, None] * y).sum(0) if y.ndim == 2 else (w * y).sum()
-    icpt = y.mean(0) - slope * x.mean()
-    var = np.zeros_like(np.asarray(slope, float))
-    if yerr is not None:
-        e = np.nan_to_num(np.asarray(yerr, float))
-        var = var + ((w[:, None] * e) ** 2).sum(0) if y.ndim == 2 else var + ((w * e) ** 2).sum()
-    if len(x) > 2:
-        res = y - (icpt + np.multiply.outer(x, slope) if y.ndim == 2 else icpt + slope * x)
-        var = var + (res**2).sum(0) / (len(x) - 2) / sxx
-    return slope, np.sqrt(var), icpt
-
-
-def _progress(total, enabled, desc):
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover
-        return None
-    return tqdm(total=total, desc=desc, unit="T", leave=False)
-
-
-def _check_dyn_atoms(atoms):
-    if not isinstance(atoms.calc, ChiralGranular):
-        raise TypeError("atoms.calc must be a chiralgran.ChiralGranular calculator")
-
-
-def _layers(y, tol=None):
-    """Group coordinates ``y`` into layers (rows): sorted unique values within ``tol``."""
-    order = np.argsort(y)
-    ys = y[order]
-    if tol is None:
-        gaps = np.diff(ys)
-        big = gaps[gaps > 1e-6]
-        tol = 0.5 * big.min() if big.size else 1.0
-    lab = np.zeros(len(y), int)
-    lab[order] = np.concatenate([[0], np.cumsum(np.diff(ys) > tol)])
-    return lab
-
-
-# ---------------------------------------------------------------------- emergent spin
-class EmergentSpin:
-    """Emergent spin Omega_i = (theta_i(t2) - theta_i(t1)) / (t2 - t1) under oscillatory
-    shear (counterclockwise positive).
-
-    Parameters
-    ----------
-    amplitude, period : float
-        Drive gamma_d and T_d.
-    dt : float
-        Time step.
-    equilibrate, average : int
-        Periods driven before the measurement and periods measured.
-    nblocks : int
-        Blocks (of whole periods) for the standard error of the mean spin.
-    """
-
-    def __init__(self, amplitude=1e-3, period=1.0, dt=0.01, equilibrate=100, average=100,
-                 nblocks=5, progress=False):
-        self.amplitude, self.period, self.dt = float(amplitude), float(period), float(dt)
-        self.equilibrate, self.average = int(equilibrate), int(average)
-        self.nblocks = int(nblocks)
-        self.progress = progress
-        self._omega = None
-
-    def compute(self, atoms, dyn=None):
-        """Drive ``atoms`` (or continue ``dyn``) and measure; returns self."""
-        if dyn is None:
-            _check_dyn_atoms(atoms)
-            dyn = DrivenDynamics(atoms, self.dt,
-                                 drive=OscillatoryShear(self.amplitude, self.period))
-        eng = dyn.engine
-        nsp = _steps_per_period(self.period, self.dt)
-        bar = _progress(self.equilibrate + self.average, self.progress, "spin")
-        for _ in range(self.equilibrate):
-            _run(dyn, nsp)
-            bar is not None and bar.update(1)
-        th0 = eng.theta.copy()
-        t0 = eng.t
-        per = []
-        prev = th0
-        for _ in range(self.average):
-            _run(dyn, nsp)
-            th = eng.theta.copy()
-            per.append((th - prev).mean() / (nsp * self.dt))
-            prev = th
-            bar is not None and bar.update(1)
-        if bar is not None:
-            bar.close()
-        dyn._pull()
-        self._omega = (eng.theta - th0) / (eng.t - t0)
-        self._per_period = np.array(per)
-        self._y = np.array(eng.pos[:, 1])
-        return self
-
-    @property
-    def particle_spin(self):
-        """Omega_i per particle (N,)."""
-        return self._omega
-
-    @property
-    def mean(self):
-        """Mean spin Omega (angle advanced / time, averaged over particles)."""
-        return float(self._omega.mean())
-
-    @property
-    def mean_err(self):
-        """Block-averaging standard error of the mean spin over periods."""
-        return float(block_average(self._per_period, self.nblocks)[1])
-
-    @property
-    def std(self):
-        """Particle-to-particle standard deviation of Omega_i."""
-        return float(self._omega.std())
-
-    def histogram(self, bins=20):
-        """(counts, edges) of the per-particle spin distribution."""
-        w = self._omega
-        lo, hi = w.min(), w.max()
-        if hi - lo < 1e-12 * max(1.0, abs(lo)):
-            lo, hi = lo - 1e-12 - 1e-6 * abs(lo), hi + 1e-12 + 1e-6 * abs(hi)
-        return np.histogram(w, bins=bins, range=(lo, hi))
-
-    def layer_profile(self):
-        """(y_layer, mean Omega per layer, count per layer) over rows of equal y."""
-        lab = _layers(self._y)
-        n = lab.max() + 1
-        cnt = np.bincount(lab, minlength=n)
-        y = np.bincount(lab, self._y, minlength=n) / cnt
-        om = np.bincount(lab, self._omega, minlength=n) / cnt
-        return y, om, cnt
-
-
-def emergent_spin(atoms, **kwargs):
-    """``EmergentSpin(**kwargs).compute(atoms)``."""
-    return EmergentSpin(**kwargs).compute(atoms)
-
-
-def _steps_per_period(period, dt):
-    n = period / dt
-    if abs(n - round(n)) > 1e-9 * n:
-        raise ValueError(f"the drive period {period:g} must be a whole number of time steps "
-                         f"dt = {dt:g} (averages are taken over whole periods)")
-    return int(round(n))
-
-
-def _run(dyn, nsteps):
-    code, done = dyn.engine.run(nsteps)
-    if code:
-        dyn._pull()
-        dyn._raise_on(code, done)
-
-
-# ---------------------------------------------------------------------- elastic tensor
 class ElasticTensor:
     """Time-averaged elastic tensor C (4x4, SM Eq. constitutive_full) of a driven packing.
 
@@ -275,14 +95,29 @@ class ElasticTensor:
         :class:`LinearityWarning` is issued.
     scheme : str
         Integration scheme of :class:`DrivenDynamics`.
+    drive : Drive, optional
+        The drive (default ``OscillatoryShear(amplitude, period)``); any drive with a
+        ``period``, e.g. ``BoundaryShear`` for wall-driven systems.
+    regions : array_like of int (N,), optional
+        Region of every disc (-1: none), e.g. :func:`chiralgran.observe.slab_regions`:
+        C is also fitted for each region's IK stress (:attr:`C_regions`).
     progress : bool
         tqdm progress bar.
     """
 
-    def __init__(self, amplitude=1e-3, period=1.0, dt=0.01, step=1e-5, nsteps=4, levels=None,
-                 alternate=False, relax=50, average=50, equilibrate=200, nblocks=5,
-                 modes=(0, 1, 2, 3), linearity_tol=0.2, scheme="verlet", progress=False):
+    def __init__(self, amplitude: float = 1e-3, period: float = 1.0, dt: float = 0.01,
+                 step: float = 1e-5, nsteps: int = 4, levels=None, alternate: bool = False,
+                 relax: int = 50, average: int = 50, equilibrate: int = 200, nblocks: int = 5,
+                 modes=(0, 1, 2, 3), linearity_tol: float = 0.2, scheme: str = "verlet",
+                 drive: Drive | None = None, regions=None, progress: bool = False):
         self.amplitude, self.period, self.dt = float(amplitude), float(period), float(dt)
+        if drive is not None:
+            if not isinstance(drive, Drive) or not hasattr(drive, "period"):
+                raise TypeError("drive must be a periodic chiralgran Drive (OscillatoryShear "
+                                f"or BoundaryShear), got {drive!r}")
+            self.period = float(drive.period)
+            self.amplitude = float(drive.amplitude)
+        self.drive = drive
         self.step = float(step)
         if levels is None:
             n = int(nsteps)
@@ -302,8 +137,10 @@ class ElasticTensor:
             raise ValueError(f"modes must be among 0..3, got {modes!r}")
         self.linearity_tol = float(linearity_tol)
         self.scheme = scheme
+        self.regions = None if regions is None else np.asarray(regions, dtype=np.int32)
         self.progress = progress
-        self._done = False
+        self._fit = None
+        self._series = None
 
     # -------------------------------------------------------------- protocol pieces
     @property
@@ -311,24 +148,26 @@ class ElasticTensor:
         """Strain levels x_k = levels * step."""
         return self.levels * self.step
 
-    def _window(self, dyn, nsp, nper, bar):
-        """Per-period IK stress components (nper, 4) and per-period mean spin (nper,)."""
-        eng = dyn.engine
+    def _window(self, dyn, avg, nsp, nper, bar):
+        """Per-period stress components (nper, 4), region components (nper, R, 4) or None,
+        and per-period mean spin (nper,)."""
+        a = dyn.atoms
         out = np.empty((nper, 4))
+        reg = np.empty((nper, avg.nregion, 4)) if avg.nregion else None
         spin = np.empty(nper)
+        n = len(a)
         for p in range(nper):
-            eng.reset_accumulators()
-            th = eng.theta.sum()
-            _run(dyn, nsp)
-            H = eng.get_cell()[0]
-            area = abs(np.linalg.det(H))
-            raw = np.asarray(eng.acc_stress) / eng.acc_time
-            sig = -raw.reshape(2, 2) / area
-            out[p] = stress_components(sig)
-            spin[p] = (eng.theta.sum() - th) / eng.n / (nsp * self.dt)
+            th = a.arrays["angles"].sum()
+            avg.start()
+            dyn.run(nsp)
+            avg.compute()
+            out[p] = avg.components
+            if reg is not None:
+                reg[p] = avg.region_components
+            spin[p] = (a.arrays["angles"].sum() - th) / n / (nsp * self.dt)
             if bar is not None:
                 bar.update(1)
-        return out, spin
+        return out, reg, spin
 
     def _apply_step(self, dyn, mode, magnitude):
         """Apply one step strain of the protocol (hook for subclasses).
@@ -349,182 +188,205 @@ class ElasticTensor:
         """
         return dyn.apply_strain(mode, magnitude)
 
-    def _trajectory(self, dyn, mode, nsp, bar):
+    def _trajectory(self, dyn, avg, mode, nsp, bar):
         """Run the protocol from the current state: per level, per-period stresses of the
         averaging window.  mode None = baseline (no steps)."""
-        res = []
-        spins = []
+        res, regs, spins = [], [], []
         cur = 0.0
         for lev in self.levels:
             if mode is not None and lev != cur:
                 self._apply_step(dyn, mode, (lev - cur) * self.step)
                 cur = lev
             if self.relax:
-                self._window(dyn, nsp, self.relax, bar)
-            s, w = self._window(dyn, nsp, self.average, bar)
+                self._window(dyn, avg, nsp, self.relax, bar)
+            s, r, w = self._window(dyn, avg, nsp, self.average, bar)
             res.append(s)
+            regs.append(r)
             spins.append(w)
-        return np.array(res), np.array(spins)
-
-    def _contact_stats(self, dyn):
-        """Mean |f_n| and mean bond length over closed contacts (current state)."""
-        eng = dyn.engine
-        f, tau = eng.forces.copy(), eng.torques.copy()
-        eng.compute(pair=True)
-        eng.set_forces(f, tau)
-        ii, jj, kk, ss, st, fn, ft = eng.pairs()
-        on = fn != 0.0
-        if not on.any():
-            return 0.0, np.nan, 0
-        H = eng.get_cell()[0]
-        d = eng.pos[ii[on]] - eng.pos[jj[on]]
-        frac = d @ np.linalg.inv(H).T        # minimum image (contacts are short)
-        frac -= np.round(frac)
-        r = np.linalg.norm(frac @ H.T, axis=1)
-        return float(np.abs(fn[on]).mean()), float(r.mean()), int(on.sum())
+        regs = np.array(regs) if avg.nregion else None
+        return np.array(res), regs, np.array(spins)
 
     # -------------------------------------------------------------- compute
-    def compute(self, atoms):
-        """Run the whole protocol on ``atoms`` (a packing with a ChiralGranular
-        calculator; it is driven in place and left in the final strained state of the
-        last mode).  Returns self."""
-        _check_dyn_atoms(atoms)
+    def compute(self, atoms=None, dyn=None):
+        """Run the whole protocol and fit; returns self.
+
+        Parameters
+        ----------
+        atoms : ase.Atoms, optional
+            A packing with a ChiralGranular calculator; it is driven in place and left
+            in the final strained state of the last mode.
+        dyn : DrivenDynamics, optional
+            Run the protocol on this dynamics instead (its drive must be the protocol's:
+            periodic with ``period``); its observers fire as in any run.
+        """
         t_start = time.perf_counter()
+        if dyn is None:
+            check_dyn_atoms(atoms)
+            drive = self.drive if self.drive is not None else \
+                OscillatoryShear(self.amplitude, self.period)
+            dyn = DrivenDynamics(atoms, self.dt, drive=drive, scheme=self.scheme)
+        else:
+            if not hasattr(dyn.drive, "period") or not np.isclose(dyn.drive.period,
+                                                                   self.period):
+                raise ValueError(f"the dynamics' drive {dyn.drive!r} is not the protocol's "
+                                 f"(period {self.period:g}): pass ElasticTensor(drive=...)")
+            if not np.isclose(dyn.dt, self.dt, rtol=0, atol=1e-15):
+                raise ValueError(f"the dynamics' dt {dyn.dt:g} is not the protocol's "
+                                 f"{self.dt:g}")
+        atoms = dyn.atoms
         p = dict(atoms.calc.parameters)
         self.parameters = dict(p)
         self.n_particles = len(atoms)
-        dyn = DrivenDynamics(atoms, self.dt, drive=OscillatoryShear(self.amplitude, self.period),
-                             scheme=self.scheme)
-        eng = dyn.engine
-        eng.want_stress = True
-        eng.accumulate = True
-        nsp = _steps_per_period(self.period, self.dt)
+        nsp = steps_per_period(self.period, self.dt)
         nlev = len(self.levels)
         per_run = nlev * (self.relax + self.average)
-        bar = _progress(self.equilibrate + per_run * (1 + len(self.modes)), self.progress,
-                        f"moduli eps={p['eps']:g}")
+        bar = progress(self.equilibrate + per_run * (1 + len(self.modes)), self.progress,
+                       f"moduli eps={p['eps']:g}")
+        avg = StressAverage(dyn, regions=self.regions)
         try:
             for _ in range(self.equilibrate):
-                _run(dyn, nsp)
+                dyn.run(nsp)
                 if bar is not None:
                     bar.update(1)
-            dyn._pull()
-            S0 = clone_state(eng)
-            self._fn_mean, self._bond, self._ncontacts = self._contact_stats(dyn)
-            theta0 = eng.theta.copy()
-            t0 = eng.t
-            base, base_spin = self._trajectory(dyn, None, nsp, bar)
-            self._omega_i = (eng.theta - theta0) / (eng.t - t0)
-            self._y0 = np.array(S0["pos"][:, 1])
-            self._base = base
-            self._base_spin = base_spin
-            runs = {}
+            S0 = dyn.get_state()
+            fn_mean, bond, ncontacts = contact_statistics(dyn)
+            theta0 = atoms.arrays["angles"].copy()
+            t0 = dyn.time
+            y0 = np.array(S0["pos"][:, 1])
+            base, rbase, base_spin = self._trajectory(dyn, avg, None, nsp, bar)
+            omega_i = (atoms.arrays["angles"] - theta0) / (dyn.time - t0)
+            runs, rruns = {}, {}
             for b in self.modes:
-                restore_state(dyn, S0)
-                runs[b] = self._trajectory(dyn, b, nsp, bar)[0]
-            dyn._pull()
+                dyn.set_state(S0)
+                runs[b], rruns[b], _ = self._trajectory(dyn, avg, b, nsp, bar)
         finally:
             if bar is not None:
                 bar.close()
-            eng.accumulate = False
-        self._runs = runs
+            avg.close()
+        self._series = StressStrainSeries(
+            strains=self.strains.copy(), baseline=base, runs=runs, baseline_spin=base_spin,
+            protocol=self.protocol(), parameters=dict(p), n_particles=len(atoms),
+            particle_spin=omega_i, y0=y0,
+            contacts=dict(mean_fn=fn_mean, bond=bond, ncontacts=ncontacts),
+            region_baseline=rbase, region_runs=rruns if rbase is not None else None)
         self._analyse()
         self.wall_time = time.perf_counter() - t_start
-        self._done = True
         return self
 
-    def _analyse(self):
-        nlev = len(self.levels)
-        x = self.strains
-        self._dmean = np.full((4, nlev, 4), np.nan)
-        self._derr = np.full((4, nlev, 4), np.nan)
-        C = np.full((4, 4), np.nan)
-        Cerr = np.full((4, 4), np.nan)
-        self._icpt = np.full((4, 4), np.nan)
-        for b, run in self._runs.items():
-            d = run - self._base                  # (nlev, nper, 4)
-            for k in range(nlev):
-                self._dmean[b, k], self._derr[b, k] = block_average(d[k], self.nblocks)
-            xs = np.concatenate([[0.0], x])
-            ys = np.vstack([np.zeros(4), self._dmean[b]])
-            es = np.vstack([np.zeros(4), self._derr[b]])
-            s, e, c = fit_slope(xs, ys, es)
-            C[:, b], Cerr[:, b], self._icpt[:, b] = s, e, c
-        self._C, self._Cerr = C, Cerr
-        allb = self._base.reshape(-1, 4)
-        self._pre, self._pre_err = block_average(allb, self.nblocks)
-        self._linearity = self._check_linearity()
+    @classmethod
+    def from_series(cls, series: StressStrainSeries, nblocks: int | None = None,
+                    linearity_tol: float = 0.2):
+        """An ElasticTensor fitted to a recorded series (e.g. ``StressStrainSeries.load``),
+        without running anything."""
+        pr = dict(series.protocol)
+        et = cls(amplitude=pr.get("amplitude", 1e-3), period=pr.get("period", 1.0),
+                 dt=pr.get("dt", 0.01), step=pr.get("step", 1.0),
+                 levels=pr.get("levels", np.asarray(series.strains) / pr.get("step", 1.0)),
+                 relax=pr.get("relax", 0), average=max(1, pr.get("average", 1)),
+                 equilibrate=pr.get("equilibrate", 0),
+                 nblocks=nblocks if nblocks is not None else pr.get("nblocks", 5),
+                 modes=series.modes, linearity_tol=linearity_tol,
+                 scheme=pr.get("scheme", "verlet"))
+        et.parameters = dict(series.parameters)
+        et.n_particles = int(series.n_particles)
+        et.wall_time = 0.0
+        et._series = series
+        et._analyse()
+        return et
 
-    def _check_linearity(self):
-        """Per-step increments of the response divided by the step: consistent with the
-        fitted slope within ``linearity_tol`` (relative to the largest |C| of the column)?"""
-        x = np.concatenate([[0.0], self.strains])
-        rep = {}
-        for b in self._runs:
-            ys = np.vstack([np.zeros(4), self._dmean[b]])
-            dx = np.diff(x)
-            ok = dx != 0
-            inc = np.diff(ys, axis=0)[ok] / dx[ok, None]      # (nsteps, 4)
-            scale = np.nanmax(np.abs(self._C[:, b]))
-            spread = np.abs(inc - self._C[None, :, b]).max(0) / scale if scale > 0 else \
-                np.zeros(4)
-            worst = int(np.argmax(spread))
-            rep[b] = dict(increments=inc, spread=spread, worst=worst,
-                          ok=bool(spread[worst] <= self.linearity_tol))
-            if not rep[b]["ok"]:
+    def _analyse(self):
+        s = self._series
+        self._fit = fit_elastic_tensor(s, self.nblocks, self.linearity_tol)
+        self._omega_i = np.asarray(s.particle_spin) if s.particle_spin is not None else None
+        self._fn_mean = float(s.contacts.get("mean_fn", np.nan))
+        self._bond = float(s.contacts.get("bond", np.nan))
+        self._ncontacts = int(s.contacts.get("ncontacts", 0))
+        for b, rep in self._fit.linearity.items():
+            if not rep["ok"]:
+                worst = rep["worst"]
+                inc = rep["increments"]
+                scale = np.nanmax(np.abs(self._fit.C[:, b]))
                 warnings.warn(
                     f"strain mode e{b} ({STRAIN_NAMES[b]}): per-step increments of "
                     f"{STRESS_NAMES[worst]} are {np.array2string(inc[:, worst], precision=4)} "
-                    f"against the fitted slope {self._C[worst, b]:.4g} (spread "
-                    f"{spread[worst]:.0%} of max|C[:, {b}]| = {scale:.4g}, tolerance "
+                    f"against the fitted slope {self._fit.C[worst, b]:.4g} (spread "
+                    f"{rep['spread'][worst]:.0%} of max|C[:, {b}]| = {scale:.4g}, tolerance "
                     f"{self.linearity_tol:.0%}); step {self.step:g} gives a bond tangential "
                     f"displacement ~{self.bond_step:.3g} vs the sliding displacement "
                     f"mu(1-eps)|f_n|/kt = {self.sliding_displacement:.3g}: "
                     "use smaller steps or longer relaxation", LinearityWarning, stacklevel=3)
-        return rep
 
     # -------------------------------------------------------------- results
     def _need(self):
-        if not self._done:
+        if self._fit is None:
             raise RuntimeError("call compute(atoms) first")
+
+    @property
+    def fit(self):
+        """The :class:`~chiralgran.measure.fit.ElasticFit` of the series."""
+        self._need()
+        return self._fit
+
+    @property
+    def stress_strain(self) -> StressStrainSeries:
+        """The recorded :class:`~chiralgran.measure.series.StressStrainSeries` (save it
+        with ``.save(path)``; refit with :meth:`from_series`)."""
+        self._need()
+        return self._series
 
     @property
     def C(self):
         """Elastic tensor (4, 4): rows = stress components s0..s3, columns = strains e0..e3."""
         self._need()
-        return self._C.copy()
+        return self._fit.C.copy()
 
     @property
     def C_err(self):
         """Standard errors of C (4, 4)."""
         self._need()
-        return self._Cerr.copy()
+        return self._fit.C_err.copy()
+
+    @property
+    def C_regions(self):
+        """C of every region (R, 4, 4) from the region IK stresses, or None."""
+        self._need()
+        return None if self._fit.C_regions is None else self._fit.C_regions.copy()
+
+    @property
+    def C_regions_err(self):
+        self._need()
+        return None if self._fit.C_regions_err is None else self._fit.C_regions_err.copy()
+
+    def region_moduli(self):
+        """Named moduli of every region: dict name -> (R,) array, and their errors."""
+        self._need()
+        if self._fit.C_regions is None:
+            return None, None
+        ms = [named_moduli(c) for c in self._fit.C_regions]
+        es = [named_moduli_err(e) for e in self._fit.C_regions_err]
+        return ({k: np.array([m[k] for m in ms]) for k in MODULI},
+                {k: np.array([e[k] for e in es]) for k in MODULI})
 
     @property
     def prestress(self):
         """(p0, tau0, s1_0, s2_0): time-averaged stress components of the unstrained state."""
         self._need()
-        return self._pre.copy()
+        return self._fit.prestress.copy()
 
     @property
     def prestress_err(self):
         self._need()
-        return self._pre_err.copy()
+        return self._fit.prestress_err.copy()
 
     @property
     def moduli(self):
         """Named moduli of the SM matrix: B = C00, Lambda = C01, A = C10, Gamma = C11,
         G1 = C22, G2 = C33, Ke = (C23 + C32)/2, Ko = (C23 - C32)/2."""
-        C = self.C
-        return dict(B=C[0, 0], Lambda=C[0, 1], A=C[1, 0], Gamma=C[1, 1], G1=C[2, 2],
-                    G2=C[3, 3], Ke=0.5 * (C[2, 3] + C[3, 2]), Ko=0.5 * (C[2, 3] - C[3, 2]))
+        return named_moduli(self.C)
 
     @property
     def moduli_err(self):
-        E = self.C_err
-        h = 0.5 * np.hypot(E[2, 3], E[3, 2])
-        return dict(B=E[0, 0], Lambda=E[0, 1], A=E[1, 0], Gamma=E[1, 1], G1=E[2, 2],
-                    G2=E[3, 3], Ke=h, Ko=h)
+        return named_moduli_err(self.C_err)
 
     @property
     def G(self):
@@ -563,7 +425,8 @@ class ElasticTensor:
     @property
     def Omega_err(self):
         self._need()
-        return float(block_average(self._base_spin.reshape(-1), self.nblocks)[1])
+        return float(block_average(np.asarray(self._series.baseline_spin).reshape(-1),
+                                   self.nblocks)[1])
 
     @property
     def spinning(self):
@@ -573,9 +436,11 @@ class ElasticTensor:
     @property
     def spin_layer_profile(self):
         """(y, mean Omega) per lattice row of the initial steady state."""
-        lab = _layers(self._y0)
+        self._need()
+        y0 = np.asarray(self._series.y0)
+        lab = layers(y0)
         cnt = np.bincount(lab)
-        return (np.bincount(lab, self._y0) / cnt, np.bincount(lab, self._omega_i) / cnt)
+        return (np.bincount(lab, y0) / cnt, np.bincount(lab, self._omega_i) / cnt)
 
     @property
     def Ko_predicted(self):
@@ -627,29 +492,31 @@ class ElasticTensor:
     def linear(self):
         """True when every measured column passed the linearity check."""
         self._need()
-        return all(v["ok"] for v in self._linearity.values())
+        return self._fit.linear
 
     @property
     def linearity(self):
         """Per mode: per-step increments (nsteps, 4), relative spread, ok flag."""
         self._need()
-        return self._linearity
+        return self._fit.linearity
 
     @property
     def series(self):
         """Raw stress-strain series: dict(strain (nlev,), dstress (4 modes, nlev, 4
         components), dstress_err, baseline (nlev, average, 4), runs {mode: (nlev, average, 4)})."""
         self._need()
-        return dict(strain=self.strains.copy(), dstress=self._dmean.copy(),
-                    dstress_err=self._derr.copy(), baseline=self._base.copy(),
-                    runs={b: r.copy() for b, r in self._runs.items()})
+        return dict(strain=self.strains.copy(), dstress=self._fit.dmean.copy(),
+                    dstress_err=self._fit.derr.copy(),
+                    baseline=np.array(self._series.baseline),
+                    runs={b: np.array(r) for b, r in self._series.runs.items()})
 
     def protocol(self):
         """The protocol parameters as a dict."""
         return dict(amplitude=self.amplitude, period=self.period, dt=self.dt, step=self.step,
                     levels=self.levels.tolist(), relax=self.relax, average=self.average,
                     equilibrate=self.equilibrate, nblocks=self.nblocks, modes=list(self.modes),
-                    scheme=self.scheme)
+                    scheme=self.scheme,
+                    drive=repr(self.drive) if self.drive is not None else None)
 
     def to_dict(self):
         """JSON-ready results (keys used by the CLI)."""
@@ -660,6 +527,7 @@ class ElasticTensor:
         for k in MODULI:
             out[k] = float(m[k])
             out[k + "_err"] = float(e[k])
+        dmean, derr = self._fit.dmean, self._fit.derr
         out.update(G=float(self.G), G_err=float(self.G_err), Ko_over_G=float(self.Ko_over_G),
                    Ko_over_G_err=float(self.Ko_over_G_err), Omega=self.Omega,
                    Omega_err=self.Omega_err, Omega_std=float(self._omega_i.std()),
@@ -667,14 +535,17 @@ class ElasticTensor:
                    mu_1_minus_eps=float(self.parameters["mu"] * (1 - self.parameters["eps"])),
                    prestress=f(self.prestress), prestress_err=f(self.prestress_err),
                    linear=bool(self.linear),
-                   linearity_spread={str(b): f(v["spread"]) for b, v in self._linearity.items()},
+                   linearity_spread={str(b): f(v["spread"]) for b, v in self.linearity.items()},
                    sliding_displacement=float(self.sliding_displacement),
                    bond_step=float(self.bond_step), mean_fn=self.mean_fn,
                    n_particles=int(self.n_particles), wall_time=float(self.wall_time),
                    parameters=dict(self.parameters), protocol=self.protocol(),
                    strain=self.strains.tolist(),
-                   dstress={str(b): f(self._dmean[b]) for b in self._runs},
-                   dstress_err={str(b): f(self._derr[b]) for b in self._runs})
+                   dstress={str(b): f(dmean[b]) for b in self._series.runs},
+                   dstress_err={str(b): f(derr[b]) for b in self._series.runs})
+        if self._fit.C_regions is not None:
+            out.update(C_regions=f(self._fit.C_regions),
+                       C_regions_err=f(self._fit.C_regions_err))
         return out
 
     def summary(self):
@@ -707,7 +578,7 @@ def static_elastic_tensor(atoms, h=1e-6):
     """Affine finite-difference C of a packing at rest (no drive, no relaxation): central
     differences of the IK stress under F = expm(+-h tau_b), via the calculator.  Exact for
     a Bravais lattice of frictionless discs (no non-affine relaxation)."""
-    from .strain import deformation_gradient
+    from ..strain import deformation_gradient, stress_components
     C = np.zeros((4, 4))
     for b in range(4):
         s = []
@@ -722,6 +593,3 @@ def static_elastic_tensor(atoms, h=1e-6):
             s.append(stress_components(a.calc.get_stress_full(a)))
         C[:, b] = (s[0] - s[1]) / (2 * h)
     return C
-
-
-__all__.append("static_elastic_tensor")
