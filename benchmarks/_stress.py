@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 import chiralgran as cg
+from chiralgran._inspect import view
 
 HERE = Path(__file__).resolve().parent
 PAPER = dict(kn=1.0, kt=100.0, zeta_n=1.0, zeta_t=0.5, mu=1.0, eps=0.6)
@@ -17,7 +18,7 @@ PAPER = dict(kn=1.0, kt=100.0, zeta_n=1.0, zeta_t=0.5, mu=1.0, eps=0.6)
 def peculiar(eng):
     """Velocities relative to the drive's streaming velocity L(t)(r - r_ref)."""
     L = eng.velocity_gradient(0)
-    return eng.vel - (eng.pos - np.array([eng.rrefx, eng.rrefy])) @ L.T
+    return eng.vel - (eng.pos - eng.rref) @ L.T
 
 
 def energies(atoms, eng):
@@ -30,7 +31,8 @@ def max_overlap(eng):
     ii, jj, kk, _, st, _, _ = eng.pairs()
     if not len(ii):
         return 0.0
-    H = eng.get_cell()[0]
+    H = eng.cell()[0]
+    kk = kk.astype(int)
     k = np.stack([kk // 3 - 1, kk % 3 - 1], 1)
     d = eng.pos[ii] - eng.pos[jj] - k @ H.T
     ov = eng.radius[ii] + eng.radius[jj] - np.linalg.norm(d, axis=1)
@@ -53,4 +55,4 @@ def finish(name, result, checks):
     return 0 if result["passed"] else 1
 
 
-__all__ = ["cg", "np", "PAPER", "peculiar", "energies", "max_overlap", "finish", "sys"]
+__all__ = ["cg", "np", "PAPER", "peculiar", "energies", "max_overlap", "finish", "sys", "view"]

@@ -29,12 +29,13 @@ SETUP = r'''
 import sys, numpy as np
 sys.path.insert(0, {here!r})
 import chiralgran as cg
+
 from throughput import SCENE, DT, AMP, PERIOD
 phi = np.pi / (np.sqrt(3) / 2 * 1.986 ** 2)
 atoms = cg.build.triangular_lattice(16, 16, phi)
 atoms.calc = cg.ChiralGranular(**SCENE, nthreads=1)
 dyn = cg.DrivenDynamics(atoms, DT, drive=cg.OscillatoryShear(AMP, PERIOD))
-eng = dyn.engine
+eng = dyn._engine
 dyn.run(10)
 '''
 CASES = {"setup": "", "engine.run(4000)": "eng.run(4000)",

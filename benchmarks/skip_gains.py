@@ -31,7 +31,7 @@ import sys
 sys.path.insert(0, {here!r})
 from throughput import make_dynamics
 atoms, dyn = make_dynamics({n}, 1, {variant!r})
-dyn.engine.run({steps})
+dyn._engine.run({steps})
 print("N", len(atoms))
 '''
 RUN_SYMBOL = "__pyx_pf_10chiralgran_7_engine_6Engine_*run"

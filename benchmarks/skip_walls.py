@@ -20,14 +20,15 @@ REPO = HERE.parent
 CHILD = r'''
 import numpy as np
 import chiralgran as cg
+from chiralgran._inspect import view
 atoms = cg.build.triangular_lattice(32, 32, 0.92)
 atoms.pbc = (True, False, False)
 atoms.calc = cg.ChiralGranular(kn=1, kt=10, zeta_n=1, zeta_t=0.5, mu=1, eps=0.6, nthreads=1)
 h = 8 * np.sqrt(3) / 2 * cg.build.lattice_spacing(0.92)       # 8 rows
 drive = cg.BoundaryShear(1e-3, 1.0, thickness=h) if {walls!r} else None
 dyn = cg.DrivenDynamics(atoms, 0.01, drive=drive)
-print("walls", int((~dyn.engine.mobile.astype(bool)).sum()), "pairs", dyn.engine.npairs)
-dyn.engine.run(100)
+print("walls", int((~view(dyn).mobile).sum()), "pairs", view(dyn).npairs)
+dyn._engine.run(100)
 print("N", len(atoms))
 '''
 RUN_SYMBOL = "__pyx_pf_10chiralgran_7_engine_6Engine_*run"

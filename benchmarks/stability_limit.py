@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 import chiralgran as cg
+from chiralgran._inspect import view
 from chiralgran import theory
 from chiralgran.dynamics import SimulationError
 
@@ -57,9 +58,9 @@ def lattice_stable(dt, kt, scheme, steps=3000, mu=1e3):
         dyn.run(steps)
     except SimulationError:
         return False
-    e = dyn.engine
+    e = view(dyn)
     L = e.velocity_gradient(0)
-    rref = np.array([e.rrefx, e.rrefy])
+    rref = e.rref
     pec = e.vel - (e.pos - rref) @ L.T
     return bool(np.isfinite(pec).all() and np.abs(pec).max() < 1e-2)
 
@@ -76,7 +77,7 @@ def collision_stable(dt, kt, scheme, mu=1e3):
         dyn.run(int(np.ceil(30.0 / dt)))
     except SimulationError:
         return False
-    e = dyn.engine
+    e = view(dyn)
     ke = 0.5 * (e.mass * (e.vel ** 2).sum(1)).sum() + 0.5 * (e.inertia * e.omega ** 2).sum()
     gap = np.linalg.norm(e.pos[0] - e.pos[1]) - 2.0
     return bool(np.isfinite(ke) and ke <= ke0 * (1 + 1e-9) and gap > 0)

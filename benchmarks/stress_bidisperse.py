@@ -8,7 +8,7 @@ Newton's third law.
 """
 from ase.optimize import FIRE
 
-from _stress import PAPER, cg, finish, max_overlap, np, peculiar, sys
+from _stress import PAPER, cg, finish, max_overlap, np, peculiar, sys, view
 
 rng = np.random.default_rng(11)
 n = 200
@@ -20,7 +20,7 @@ atoms.calc = cg.ChiralGranular(mu=0.0, zeta_n=0.0, nthreads=1)
 FIRE(atoms, logfile=None).run(fmax=1e-4, steps=3000)
 atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
 dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(0.02, 2.0))
-eng = dyn.engine
+eng = view(dyn)
 p0 = (eng.mass[:, None] * peculiar(eng)).sum(0)
 dyn.run(4000)
 p1 = (eng.mass[:, None] * peculiar(eng)).sum(0)

@@ -6,7 +6,7 @@ energy bounded.
 oscillatory shear amplitude 0.01, period 1 (10^4 periods).  Sampled every 10^4 steps.
     python benchmarks/stress_long_run.py          # ~30 s
 """
-from _stress import PAPER, cg, energies, finish, max_overlap, np, peculiar, sys
+from _stress import PAPER, cg, energies, finish, max_overlap, np, peculiar, sys, view
 
 STEPS, EVERY = 10 ** 6, 10 ** 4
 atoms = cg.build.triangular_lattice(8, 8, 0.92)
@@ -14,7 +14,7 @@ atoms = cg.build.triangular_lattice(8, 8, 0.92)
 atoms.positions[:, :2] += np.random.default_rng(6).normal(0, 0.02, (len(atoms), 2))
 atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
 dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(0.01, 1.0))
-eng = dyn.engine
+eng = view(dyn)
 P, E, OV, SPIN = [], [], [], []
 
 

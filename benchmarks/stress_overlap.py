@@ -5,7 +5,7 @@ blowing up (elastic energy and overlaps decrease).  Paper law, dt = 0.01, 5000 s
 
     python benchmarks/stress_overlap.py
 """
-from _stress import PAPER, cg, finish, max_overlap, np, sys
+from _stress import PAPER, cg, finish, max_overlap, np, sys, view
 
 
 def release(atoms):
@@ -27,10 +27,10 @@ def release(atoms):
     atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
     dyn = cg.DrivenDynamics(atoms, 0.01, initial_overlap=0.6)
     e0 = atoms.get_potential_energy()
-    ov0 = max_overlap(dyn.engine)
+    ov0 = max_overlap(view(dyn))
     dyn.run(5000)
     e1 = atoms.get_potential_energy()
-    return dyn, dict(initial_max_overlap=ov0, final_max_overlap=max_overlap(dyn.engine),
+    return dyn, dict(initial_max_overlap=ov0, final_max_overlap=max_overlap(view(dyn)),
                      energy_start=e0, energy_end=e1)
 
 
@@ -44,7 +44,7 @@ pos = ref.positions[:, :2] * c + rng.normal(0, 0.02, (len(ref), 2))
 atoms = cg.build.discs(pos, 1.0, ref.cell.array[:2, :2] * c)
 dyn, res["lattice"] = release(atoms)
 checks["compressed lattice (0.3 R overlaps): finite, overlaps stay < 0.45 R"] = (
-    np.isfinite(dyn.engine.vel).all() and max_overlap(dyn.engine) < 0.45)
+    np.isfinite(view(dyn).vel).all() and max_overlap(view(dyn)) < 0.45)
 # (b) random bidisperse packing, overlaps up to 0.45 R (allowed up to initial_overlap)
 L = 20.0
 pos, r = [], []
@@ -62,7 +62,7 @@ atoms = cg.build.discs(np.array(pos), np.array(r), (L, L))
 dyn, rec = release(atoms)
 res["random"] = dict(n=len(atoms), **rec)
 checks["random packing (<= 0.45 R overlaps): finite, relaxes (energy halves, overlaps "
-       "shrink)"] = (np.isfinite(dyn.engine.vel).all()
+       "shrink)"] = (np.isfinite(view(dyn).vel).all()
                      and rec["energy_end"] < 0.5 * rec["energy_start"]
-                     and max_overlap(dyn.engine) < rec["initial_max_overlap"])
+                     and max_overlap(view(dyn)) < rec["initial_max_overlap"])
 sys.exit(finish("overlap", res, checks))

@@ -8,7 +8,7 @@ tilt reduced to |tilt| <= 1/2), the peculiar momentum stays at round-off, the st
 signal is steady (no drift between the 2nd and 3rd third of the run).
     python benchmarks/stress_steady_shear.py
 """
-from _stress import PAPER, cg, finish, max_overlap, np, peculiar, sys
+from _stress import PAPER, cg, finish, max_overlap, np, peculiar, sys, view
 
 rate, dt, strain = 0.01, 0.01, 10.0
 steps = int(round(strain / rate / dt))
@@ -16,12 +16,12 @@ atoms = cg.build.triangular_lattice(16, 16, 0.92)
 atoms.positions[:, :2] += np.random.default_rng(4).normal(0, 0.05, (len(atoms), 2))
 atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
 dyn = cg.DrivenDynamics(atoms, dt, drive=cg.SteadyShear(rate))
-eng = dyn.engine
+eng = view(dyn)
 tilt, ov, sxy, pp = [], [], [], []
 
 
 def sample():
-    H = eng.get_cell()[0]
+    H = eng.cell()[0]
     tilt.append(H[0, 1] / H[0, 0])
     ov.append(max_overlap(eng))
     sxy.append(atoms.get_stress()[5])
@@ -32,7 +32,7 @@ dyn.attach(sample, interval=500)
 dyn.run(steps)
 tilt = np.array(tilt)
 flips = int((np.diff(tilt) < -0.5).sum())
-H = eng.get_cell()[0]
+H = eng.cell()[0]
 Ly = H[1, 1]
 expected = int(np.floor(strain * Ly / H[0, 0] + 0.5))
 third = len(sxy) // 3

@@ -5,7 +5,7 @@ bounded peculiar speeds.
 
     python benchmarks/stress_stiff.py
 """
-from _stress import PAPER, cg, finish, max_overlap, np, peculiar, sys
+from _stress import PAPER, cg, finish, max_overlap, np, peculiar, sys, view
 from chiralgran import theory
 
 res, checks = [], {}
@@ -21,7 +21,7 @@ for kt in (10.0, 30.0, 100.0):
         dyn = cg.DrivenDynamics(atoms, dt, drive=cg.OscillatoryShear(0.01, 1.0),
                                 check_timestep=False)
         dyn.run(int(round(20 / dt)))
-        eng = dyn.engine
+        eng = view(dyn)
         pec = float(np.abs(peculiar(eng)).max())
         ov = max_overlap(eng)
         res.append(dict(kt=kt, dt=dt, dt_over_estimate=dt / est, max_peculiar_speed=pec,

@@ -4,7 +4,7 @@
 
     python benchmarks/stress_strain_rate.py
 """
-from _stress import PAPER, cg, finish, max_overlap, np, peculiar, sys
+from _stress import PAPER, cg, finish, max_overlap, np, peculiar, sys, view
 
 atoms = cg.build.triangular_lattice(16, 16, 0.92)
 _rng = np.random.default_rng(5)   # break the lattice symmetry (else the motion is affine)
@@ -12,9 +12,9 @@ atoms.positions[:, :2] += _rng.normal(0, 0.02, (len(atoms), 2))
 atoms.calc = cg.ChiralGranular(**PAPER, nthreads=1)
 dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(0.1, 1.0))
 ov = []
-dyn.attach(lambda: ov.append(max_overlap(dyn.engine)), interval=10)
+dyn.attach(lambda: ov.append(max_overlap(view(dyn))), interval=10)
 dyn.run(2000)
-eng = dyn.engine
+eng = view(dyn)
 pec = np.abs(peculiar(eng)).max()
 sys.exit(finish("strain_rate", dict(
     n=len(atoms), amplitude=0.1, period=1.0, periods=20, max_overlap_over_R=max(ov),

@@ -87,11 +87,13 @@ def make_dynamics(n, nthreads=1, variant="default"):
     atoms.calc = cg.ChiralGranular(**dict(SCENE, **spec.get("calc", {})), nthreads=nthreads)
     dyn = cg.DrivenDynamics(atoms, DT, drive=cg.OscillatoryShear(AMP, PERIOD),
                             scheme=spec.get("scheme", "verlet"))
-    eng = dyn.engine
     if spec.get("stress"):
-        eng.want_stress = True
-        eng.accumulate = True
-    eng.rebuild_every = spec.get("rebuild_every", 0)
+        # an active stress observer: the engine computes and accumulates the IK stress
+        dyn._stress_observer = cg.observe.StressAverage(dyn).start()
+    if spec.get("rebuild_every"):
+        dyn._engine.set_integrator(DT, spec.get("scheme") == "verlet-predicted",
+                                   dyn.max_overlap, spec["rebuild_every"])
+        dyn._engine.prepare()
     return atoms, dyn
 
 
@@ -105,7 +107,7 @@ def _cg_child(n, steps, nthreads, variant):
 
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     atoms, dyn = make_dynamics(n, nthreads, variant)
-    eng = dyn.engine
+    eng = dyn._engine
     eng.run(100)                       # warm-up (one drive period)
     b0 = eng.nbuilds
     load = os.getloadavg()[0]
@@ -161,7 +163,7 @@ def _overhead_child(n, steps, repeat):
     atoms = cg.build.triangular_lattice(side, side, phi)
     atoms.calc = cg.ChiralGranular(**SCENE, nthreads=1)
     dyn = cg.DrivenDynamics(atoms, DT, drive=cg.OscillatoryShear(AMP, PERIOD))
-    eng = dyn.engine
+    eng = dyn._engine
     dyn.run(100)
     best = {"engine.run": 1e9, "DrivenDynamics.run": 1e9, "DrivenDynamics.run, 10 chunks": 1e9}
     for _ in range(repeat):

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import chiralgran as cg
+from chiralgran._inspect import view
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -86,7 +87,7 @@ def end_state(make, dt, scheme, repeat=1):
         t0 = time.process_time()
         dyn.run(steps)
         best = min(best, time.process_time() - t0)
-    e = dyn.engine
+    e = view(dyn)
     x = np.concatenate([e.vel.ravel(), e.omega * e.radius])
     return x, best
 

@@ -680,6 +680,28 @@ cdef class Engine:
             self.st.nl.pft[k] = 0.0
         self.st.nl.npairs = m
 
+    def _buffers(self):
+        """Copies of every array the engine owns, scratch included (for the tests that
+        check that an evaluation changes nothing)."""
+        ii, jj, kk, ss, st, fn, ft = self.pairs()
+        out = dict(pos=self.pos, vel=self.vel, theta=self.theta, omega=self.omega,
+                   radius=self.radius, mass=self.mass, inertia=self.inertia,
+                   inv_mass=self.inv_mass, inv_inertia=self.inv_inertia, mobile=self.mobile,
+                   x0=self.x0, ext_force=self.ext_force, ext_torque=self.ext_torque,
+                   fbuf=self.fbuf, obuf=self.obuf, sbuf=self.sbuf, vpred=self.vpred,
+                   wpred=self.wpred, rbuf=self.rbuf, pair_i=ii, pair_j=jj, pair_image=kk,
+                   pair_s=ss, pair_state=st, pair_fn=fn, pair_ft=ft,
+                   pos_build=np.array(<double[:self.n_, :2]> self.st.nl.pos_build)
+                   if self.n_ else np.zeros((0, 2)))
+        out = {k: np.array(v) for k, v in out.items()}
+        out["scalars"] = np.array([self.st.ig.t, self.st.ig.step_count, self.st.nl.nbuilds,
+                                   self.st.ig.have_onebody, self.st.nl.valid,
+                                   self.st.cell.H[0], self.st.cell.H[1], self.st.cell.H[2],
+                                   self.st.cell.H[3], self.st.cell.Href[0],
+                                   self.st.cell.Href[1], self.st.cell.Href[2],
+                                   self.st.cell.Href[3]], dtype=float)
+        return out
+
     # ------------------------------------------------------------------ full state
     def get_state(self):
         """Everything needed to continue bit for bit, as a dict of numpy arrays/scalars."""

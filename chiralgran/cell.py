@@ -29,7 +29,7 @@ class Cell:
         dH/dt (length / time); zero by default.
     """
 
-    def __init__(self, matrix, pbc=(True, True), rate=None):
+    def __init__(self, matrix, pbc=(True, True), rate=None) -> None:
         self.matrix = np.array(matrix, dtype=float).reshape(2, 2)
         det = np.linalg.det(self.matrix)
         if not np.isfinite(det) or det <= 0:
@@ -42,7 +42,7 @@ class Cell:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_atoms(cls, atoms):
+    def from_atoms(cls, atoms) -> "Cell":
         """Cell of an ASE ``Atoms`` (rows of ``atoms.cell`` are cell vectors)."""
         c = np.asarray(atoms.cell)
         return cls(c[:2, :2].T, pbc=tuple(atoms.pbc[:2]))
@@ -61,7 +61,7 @@ class Cell:
         return np.linalg.inv(self.matrix)
 
     @property
-    def area(self):
+    def area(self) -> float:
         """Cell area (length^2)."""
         return float(abs(np.linalg.det(self.matrix)))
 
@@ -113,7 +113,7 @@ class Cell:
             return out
         return out, np.asarray(v, float) - k.reshape(p.shape) @ self.rate.T
 
-    def reduced(self):
+    def reduced(self) -> "tuple[Cell, int]":
         """Box flip: the same lattice with |tilt| <= 1/2, flipped when the tilt passes
         1/2 + 1e-12, as the engine does.
 

@@ -13,7 +13,7 @@ import sys
 import time
 import warnings
 from . import cli_data
-from .defaults import MODULI_SCENE, ROTATIONAL_DRAG_FRAMES
+from .defaults import MODEL, MODULI_SCENE, ROTATIONAL_DRAG_FRAMES, SENSE_RULES, TRUNCATIONS
 
 __all__ = ["main", "build_parser", "DEFAULT_SCENE"]
 
@@ -30,11 +30,21 @@ def _scene_args(p, defaults=DEFAULT_SCENE):
     g.add_argument("--kt", type=float, default=d["kt"], help="tangential spring")
     g.add_argument("--zeta-n", type=float, default=d["zeta_n"], help="normal dashpot")
     g.add_argument("--zeta-t", type=float, default=d["zeta_t"], help="tangential dashpot")
-    g.add_argument("--zeta", type=float, default=0.0, help="translational substrate drag")
-    g.add_argument("--zeta-r", type=float, default=0.0, help="rotational substrate drag")
-    g.add_argument("--rotational-drag", choices=ROTATIONAL_DRAG_FRAMES, default="flow",
+    g.add_argument("--zeta", type=float, default=MODEL["zeta"],
+                   help="translational substrate drag")
+    g.add_argument("--zeta-r", type=float, default=MODEL["zeta_r"],
+                   help="rotational substrate drag")
+    g.add_argument("--rotational-drag", choices=ROTATIONAL_DRAG_FRAMES,
+                   default=MODEL["rotational_drag"],
                    help="frame of the rotational drag: relative to the rotation of the "
                         "sheared medium (flow, default) or to the lab (docs/model.md)")
+    g.add_argument("--sense", choices=SENSE_RULES, default=MODEL["sense"],
+                   help="chiral-sense rule of the sliding threshold: the trial force "
+                        "(force, default; main text) or the contact-point velocity "
+                        "(velocity; the SM's wording), docs/model.md")
+    g.add_argument("--truncation", choices=TRUNCATIONS, default=MODEL["truncation"],
+                   help="what the Coulomb cap truncates: the whole tangential force "
+                        "(total, default) or the spring only (spring)")
     g.add_argument("--phi", type=float, default=d["phi"], help="packing fraction")
     g.add_argument("--nx", type=int, default=d["nx"], help="discs per row")
     g.add_argument("--ny", type=int, default=d["ny"], help="rows (even)")
@@ -52,7 +62,7 @@ def _scene(args, eps):
     return lattice_scene(args.nx, args.ny, phi=args.phi, eps=eps, mu=args.mu, kt=args.kt,
                          kn=args.kn, zeta_n=args.zeta_n, zeta_t=args.zeta_t, zeta=args.zeta,
                          zeta_r=args.zeta_r, rotational_drag=args.rotational_drag,
-                         nthreads=args.threads)
+                         sense=args.sense, truncation=args.truncation, nthreads=args.threads)
 
 
 def _progress_on(args):
@@ -134,7 +144,9 @@ def cmd_moduli(args):
         par = r.parameters
         drag = (f", zeta={par['zeta']:g}, zeta_r={par['zeta_r']:g} "
                 f"({par['rotational_drag']} frame)" if par["zeta"] or par["zeta_r"] else "")
-        print(f"== {name}: eps={par['eps']:g}{drag}, N={r.n_particles}, "
+        law = "" if (par["sense"], par["truncation"]) == (MODEL["sense"], MODEL["truncation"]) \
+            else f", sense={par['sense']}, truncation={par['truncation']}"
+        print(f"== {name}: eps={par['eps']:g}{drag}{law}, N={r.n_particles}, "
               f"{r.wall_time:.1f} s")
         print(r.summary())
     for x in caught:

@@ -89,10 +89,6 @@ class Drive:
         D, Dd, _ = self.gradient(t)
         return Dd @ np.linalg.inv(D)
 
-    def streaming_velocity(self, r, t, r_ref=(0.0, 0.0)):
-        """Affine velocity L (r - r_ref) at positions r (N, 2)."""
-        return (np.asarray(r, float) - r_ref) @ self.velocity_gradient(t).T
-
     # hooks used by DrivenDynamics ---------------------------------------------------
     def wall_mask(self, atoms):
         """Boolean mask (N,) of particles the drive moves kinematically."""
@@ -142,7 +138,7 @@ class OscillatoryShear(Drive):
     deforms_cell = True
     sllod = True
 
-    def __init__(self, amplitude=1e-3, period=1.0, phase=0.0):
+    def __init__(self, amplitude: float = 1e-3, period: float = 1.0, phase: float = 0.0):
         if not period > 0:
             raise ValueError(f"period must be > 0, got {period!r}")
         super().__init__("sin", amplitude, 2 * np.pi / period, phase)
@@ -161,7 +157,7 @@ class SteadyShear(Drive):
     deforms_cell = True
     sllod = True
 
-    def __init__(self, rate=1e-3):
+    def __init__(self, rate: float = 1e-3):
         super().__init__("linear", rate)
         self.rate = float(rate)
 
@@ -192,7 +188,8 @@ class BoundaryShear(Drive):
 
     walls = True
 
-    def __init__(self, amplitude=1e-3, period=1.0, thickness=None):
+    def __init__(self, amplitude: float = 1e-3, period: float = 1.0,
+                 thickness: float | None = None):
         if not period > 0:
             raise ValueError(f"period must be > 0, got {period!r}")
         super().__init__("sin", amplitude, 2 * np.pi / period, 0.0)

@@ -391,12 +391,18 @@ class DrivenDynamics(MolecularDynamics):
         self._sync()
         return self._engine.get_state()
 
-    def set_state(self, state: dict):
+    def set_state(self, state: dict, recompute_forces: bool = False):
         """Return to a state from :meth:`get_state` (same number of particles); the atoms
-        are updated.  ``nsteps`` is not changed."""
+        are updated.  ``nsteps`` is not changed.
+
+        With ``recompute_forces`` the forces the next step starts from are evaluated
+        afresh instead of taken from ``state`` (use it after editing the state, e.g. the
+        tangential springs ``state["pair_s"]``)."""
         eng = self._engine_checked()
         eng.set_state(state)
-        if eng.dirty:
+        if recompute_forces:
+            self._prepare()
+        elif eng.dirty:
             # a state saved with an invalid list: rebuild it, keep the saved forces
             eng.prepare(forces=False)
         self._pull()

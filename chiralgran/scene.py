@@ -10,7 +10,7 @@ from __future__ import annotations
 import difflib
 import os
 
-from .defaults import MODEL, ROTATIONAL_DRAG_FRAMES
+from .defaults import MODEL, ROTATIONAL_DRAG_FRAMES, SENSE_RULES, TRUNCATIONS
 
 try:                                    # Python >= 3.11
     import tomllib
@@ -25,8 +25,7 @@ _REQ = object()
 SCHEMA = {
     "lattice": {"nx": (int, _REQ), "ny": (int, _REQ), "phi": (float, _REQ),
                 "radius": (float, 1.0), "density": (float, 1.0), "angle": (float, 0.0)},
-    "model": dict({k: (type(v), v) for k, v in MODEL.items()
-                   if k not in ("sense", "truncation")}, nthreads=(int, None)),
+    "model": dict({k: (type(v), v) for k, v in MODEL.items()}, nthreads=(int, None)),
     "drive": {"type": (str, "none"), "amplitude": (float, None), "period": (float, None),
               "phase": (float, None), "rate": (float, None), "thickness": (float, None)},
     "run": {"dt": (float, _REQ), "steps": (int, _REQ), "scheme": (str, "verlet"),
@@ -135,6 +134,11 @@ def parse_scene(data, base_dir="."):
     if frame not in ROTATIONAL_DRAG_FRAMES:
         raise SceneError(f"scene.model.rotational_drag must be 'flow' (drag relative to the "
                          f"sheared medium) or 'lab', got {frame!r}")
+    for key, choices in (("sense", SENSE_RULES), ("truncation", TRUNCATIONS)):
+        if out["model"][key] not in choices:
+            raise SceneError(f"scene.model.{key} must be one of "
+                             f"{', '.join(repr(c) for c in choices)} (docs/model.md, "
+                             f"'Chiral sense'), got {out['model'][key]!r}")
     # simple ranges (the library checks the physics)
     for sec, k in (("run", "steps"), ("output", "interval"), ("output", "checkpoint_interval")):
         if out[sec][k] < (0 if k == "steps" else 1):

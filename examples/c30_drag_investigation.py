@@ -10,7 +10,7 @@ phi = 0.92, gamma_d = 1e-3, T_d = 1, dt = 0.01; 4x4 lattice, which is N-independ
 
   A. decomposition of C30 (and C23, C03) into normal- and tangential-force parts of the IK
      stress, per bond family, from every contact at every step of one cycle
-     (``engine.store_pair``), unstrained and after one step of +-x;
+     (``dyn.record_contacts``), unstrained and after one step of +-x;
   B. C30 and C03 (protocol, ``ElasticTensor``) against gamma_d, step size and sign, kt,
      lattice orientation, eps (mirror symmetry: C30 must be odd in eps), relax/average;
   C. rotational drag in both frames: Omega, Ko/G, G1, G2, A, tau0 and the cycle's sliding
@@ -31,7 +31,7 @@ from chiralgran import build
 from chiralgran.calculator import ChiralGranular
 from chiralgran.drives import OscillatoryShear
 from chiralgran.dynamics import DrivenDynamics
-from chiralgran.measure import ElasticTensor, clone_state, restore_state
+from chiralgran.measure import ElasticTensor
 from chiralgran.strain import stress_components
 
 from _common import write_data
@@ -79,19 +79,18 @@ def record_cycle(dyn, angle0, nsp):
     """Cycle averages, per bond family, of the IK stress -(1/A) sum f_i (x) r_ij split into
     normal and tangential parts (as s0..s3), of <|fn|>, <ft> per contact and of the
     fractions of contact-steps sticking / sliding smooth / sliding rough."""
-    eng = dyn.engine
-    eng.store_pair = True
+    dyn.record_contacts(True)
     acc = dict(sn=np.zeros((3, 2, 2)), st=np.zeros((3, 2, 2)), fn=np.zeros(3),
                ft=np.zeros(3), cnt=np.zeros(3), stick=np.zeros(3), smooth=np.zeros(3),
                rough=np.zeros(3))
 
     def obs():
-        ii, jj, kk, ss, st, fn, ft = eng.pairs()
+        ii, jj, kk, ss, st, fn, ft = dyn.pair_history()
         on = fn != 0.0
         ii, jj, st, fn, ft = ii[on], jj[on], st[on], fn[on], ft[on]
-        H = eng.get_cell()[0]
+        H = dyn.atoms.cell.array[:2, :2].T
         Hi = np.linalg.inv(H)
-        d = eng.pos[ii] - eng.pos[jj]
+        d = dyn.atoms.positions[:, :2][ii] - dyn.atoms.positions[:, :2][jj]
         f = d @ Hi.T
         d = (f - np.round(f)) @ H.T
         r = np.linalg.norm(d, axis=1)
@@ -113,7 +112,7 @@ def record_cycle(dyn, angle0, nsp):
     dyn.attach(obs, interval=1)
     dyn.run(nsp)
     dyn.observers.pop()
-    eng.store_pair = False
+    dyn.record_contacts(False)
     c = np.maximum(acc["cnt"], 1)
     return dict(s_normal=stress_components(acc["sn"] / nsp),      # (3 families, 4)
                 s_tang=stress_components(acc["st"] / nsp),
@@ -126,20 +125,20 @@ def equilibrated(args, **over):
     p = dict(BASE, **over)
     dyn = DrivenDynamics(scene(args.n, **p), 0.01, drive=OscillatoryShear(p["amplitude"], 1.0))
     dyn.run(args.equilibrate * 100)
-    return dyn, clone_state(dyn.engine), p
+    return dyn, dyn.get_state(), p
 
 
 def decompose(args, modes=(0, 3), x=1e-6, relax=None, **over):
     """Per-unit-strain change of the family stresses for steps +x and -x of each mode."""
     dyn, S0, p = equilibrated(args, **over)
     relax = args.relax if relax is None else relax
-    restore_state(dyn, S0)
+    dyn.set_state(S0)
     dyn.run(relax * 100)
     base = record_cycle(dyn, p["angle"], 100)
     out = dict(params=p, x=x, base=base, modes={})
     for m in modes:
         for sgn in (+1, -1):
-            restore_state(dyn, S0)
+            dyn.set_state(S0)
             dyn.apply_strain(m, sgn * x)
             dyn.run(relax * 100)
             r = record_cycle(dyn, p["angle"], 100)

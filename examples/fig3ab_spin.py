@@ -34,12 +34,11 @@ ZERO = 1e-6          # |Omega| below this (1e-3 of the eps = 0.6 value) counts a
 def sliding_fractions(dyn):
     """Run one drive period recording the state of every contact at every step: fraction
     of contact-steps sliding in the smooth (mu(1-eps)) and rough (mu(1+eps)) sense."""
-    eng = dyn.engine
-    eng.store_pair = True
+    dyn.record_contacts(True)
     counts = np.zeros(3)
 
     def obs():
-        _, _, _, _, st, fn, _ = eng.pairs()
+        _, _, _, _, st, fn, _ = dyn.pair_history()
         on = fn != 0.0
         counts[0] += on.sum()
         counts[1] += (st[on] == 3).sum()      # sense -1: smooth, threshold mu(1-eps)|fn|
@@ -48,10 +47,10 @@ def sliding_fractions(dyn):
     dyn.attach(obs, interval=1)
     dyn.run(int(round(1.0 / dyn.dt)))
     dyn.observers.pop()
-    eng.store_pair = False
+    dyn.record_contacts(False)
     if counts[0] == 0:
         return 0.0, 0.0, 0.0
-    return counts[1] / counts[0], counts[2] / counts[0], counts[0] / (1.0 / dyn.dt) / eng.n
+    return counts[1] / counts[0], counts[2] / counts[0], counts[0] / (1.0 / dyn.dt) / len(dyn.atoms)
 
 
 def measure(n, eps, phi, kt, equilibrate, average):

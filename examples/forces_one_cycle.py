@@ -7,7 +7,7 @@ the default scene).  After ``--equilibrate`` periods the state is stored; then f
 deformation, (b) isotropic compression e0 = -strain and (c) pure shear e3 = +strain the
 state is restored, the step strain applied (history kept), the lattice relaxed
 ``--relax`` periods and one period recorded at every time step from the per-pair forces
-(``engine.store_pair``, ``engine.pairs()``).  The tangential panels carry the sliding
+(``dyn.record_contacts``, ``dyn.pair_history()``).  The tangential panels carry the sliding
 thresholds -mu(1-eps)|f_n| (smooth sense, dashed) and +mu(1+eps)|f_n| (rough sense,
 dash-dotted); ft is the component along t = z x n, n pointing from the neighbour to the
 centre (the same scalar as in the pair list), and a contact slides in the smooth sense
@@ -31,7 +31,6 @@ import numpy as np
 
 import chiralgran as cg
 from chiralgran.build import lattice_spacing
-from chiralgran.measure import clone_state, restore_state
 from chiralgran.build import lattice_scene
 from chiralgran.results import write_json
 
@@ -44,29 +43,28 @@ CASES = (("a", "no deformation", None), ("b", "isotropic compression e0", 0),
 def record_cycle(dyn, centre, nsp):
     """One period at every step: per neighbour (by particle index) fn, ft, state and the
     bond vector r_c - r_j; plus the mean |fn| over all contacts of the lattice."""
-    eng = dyn.engine
-    eng.store_pair = True
+    dyn.record_contacts(True)
     rec = dict(t=[], nb={}, all_fn=[])
 
     def obs():
-        ii, jj, kk, ss, st, fn, ft = eng.pairs()
+        ii, jj, kk, ss, st, fn, ft = dyn.pair_history()
         on = fn != 0.0
-        rec["t"].append(eng.t)
+        rec["t"].append(dyn.time)
         rec["all_fn"].append(np.abs(fn[on]).mean() if on.any() else 0.0)
-        H = eng.get_cell()[0]
+        H = dyn.atoms.cell.array[:2, :2].T
         Hinv = np.linalg.inv(H)
         sel = np.nonzero(on & ((ii == centre) | (jj == centre)))[0]
         for k in sel:
             j = int(jj[k] if ii[k] == centre else ii[k])
-            d = eng.pos[centre] - eng.pos[j]          # r_c - r_j, minimum image
+            d = dyn.atoms.positions[:, :2][centre] - dyn.atoms.positions[:, :2][j]          # r_c - r_j, minimum image
             f = d @ Hinv.T
             d = (f - np.round(f)) @ H.T
-            rec["nb"].setdefault(j, []).append((eng.t, fn[k], ft[k], int(st[k]), d[0], d[1]))
+            rec["nb"].setdefault(j, []).append((dyn.time, fn[k], ft[k], int(st[k]), d[0], d[1]))
 
     dyn.attach(obs, interval=1)
     dyn.run(nsp)
     dyn.observers.pop()
-    eng.store_pair = False
+    dyn.record_contacts(False)
     t = np.array(rec["t"])
     nbs = {}
     for j, rows in rec["nb"].items():
@@ -147,14 +145,14 @@ def main():
     dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
     nsp = 100
     dyn.run(args.equilibrate * nsp)
-    S0 = clone_state(dyn.engine)
+    S0 = dyn.get_state()
     area_per = np.pi * R**2 / args.phi
     a0 = lattice_spacing(args.phi, R)
     f_affine = kn * (2 * R - a0)
     data = dict(params=vars(args), kn_2R_minus_a=f_affine, cases={})
     res = {}
     for key, label, mode in CASES:
-        restore_state(dyn, S0)
+        dyn.set_state(S0)
         if mode is not None:
             dyn.apply_strain(mode, -args.strain if mode == 0 else args.strain)
         dyn.run(args.relax * nsp)

@@ -1,8 +1,11 @@
 """Why did Ko/G fall below the paper's 0.4?  Controlled experiments on the driven lattice.
 
-Since 693b4a4 the main engine takes the chiral sense from the trial force, so the "base"
-rows on main are the "(b) trial-force" rows of docs/validation.md ("Why Ko/G differs from
-0.4"); the old velocity rule is CHIRALGRAN_SENSE=0 (the default) in the `physics` worktree.
+The chiral sense of the sliding threshold is a model choice that the paper states two ways
+(main text: the direction of the force; SM: the sign of v_ij x r_ij).  The library default
+is the trial-force rule (``ChiralGranular(sense="force")``); the SM's velocity rule is
+``sense="velocity"``, and two more variants of docs/validation.md ("Why Ko/G differs from
+0.4") are ``sense="centre-velocity"`` and ``truncation="spring"`` (docs/model.md, "Chiral
+sense").  ``--sense`` and ``--truncation`` apply to every row.
 
 Scene (paper, Fig. 2b): triangular lattice, phi = 0.92, kn = 1, zeta_n = 1, zeta_t = 0.5,
 mu = 1, eps = 0.6, SLLOD oscillatory shear gamma_d = 1e-3, T_d = 1, dt = 0.01.
@@ -11,16 +14,12 @@ same moduli as 8x8 and 16x16 (docs/validation.md); 4x4 is used for speed.
 
 Each row changes ONE thing:
 
-* base                main-branch engine and protocol
+* base                the default protocol
 * affine-history      (a) the step strain also loads the tangential springs affinely,
                       s += ((F - I) r_ij) . t for every closed contact (instead of keeping
                       s unchanged, as LAMMPS displace_atoms does)
 * angle=30            (d) lattice rotated, one bond family along y
 * verlet-predicted    (e) second-order scheme;   dt=0.005  (e) half time step
-* sense=trial-force   (b) chiral sense from the trial force (needs the patched engine,
-  sense=centre-vel    (c) sense from v_i - v_j      branch `physics`, see docs/validation.md;
-  trunc=spring-only   (g) Coulomb cap on -kt s,     selected with CHIRALGRAN_SENSE /
-                          dashpot added after        CHIRALGRAN_TRUNC, ignored by main)
 
 For every row: the elastic-tensor protocol (`ElasticTensor`, modes e2 and e3, 4 steps of
 1e-6, relax 20 T, average 20 T) gives G1, G2, Ko, Omega; a second route (SM "Effective
@@ -34,11 +33,12 @@ and after an e3 / e2 step, and gives
   IK stress.  Ko comes only from the tangential forces; the heuristic Ko = mu(1-eps) G
   holds iff d<f_t> = mu(1-eps) d<|f_n|> on every bond AND G is all normal-force.
 
-Usage (main-branch rows; ~30 s):
-    python examples/ko_investigation.py [--kt 10 100] [--rows base affine-history ...]
-Engine rows (from the `physics` worktree):
-    CHIRALGRAN_SENSE=1 PYTHONPATH=/work/physics python examples/ko_investigation.py \
-        --rows base --label sense=trial-force
+Usage (every row of the table in docs/validation.md; ~30 s per command on 2 cores):
+    python examples/ko_investigation.py                     # trial-force rule (default)
+    python examples/ko_investigation.py --sense velocity --label "velocity rule"
+    python examples/ko_investigation.py --sense centre-velocity --rows base --label "(c)"
+    python examples/ko_investigation.py --sense velocity --truncation spring --rows base \
+        --label "(g)"
 """
 import argparse
 import json
@@ -51,7 +51,8 @@ from chiralgran import build
 from chiralgran.calculator import ChiralGranular
 from chiralgran.drives import OscillatoryShear
 from chiralgran.dynamics import DrivenDynamics
-from chiralgran.measure import ElasticTensor, clone_state, restore_state
+from chiralgran.cell import Cell
+from chiralgran.measure import ElasticTensor
 
 MU, EPS, PHI = 1.0, 0.6, 0.92
 ROWS = {
@@ -64,38 +65,39 @@ ROWS = {
 }
 
 
+#: the contact-law variant of every row (set from --sense / --truncation)
+LAW = dict(sense="force", truncation="total")
+
+
 def scene(n, kt, angle=0.0, eps=EPS):
     atoms = build.triangular_lattice(n, n, phi=PHI, angle=angle)
-    atoms.calc = ChiralGranular(kn=1.0, kt=kt, zeta_n=1.0, zeta_t=0.5, mu=MU, eps=eps)
+    atoms.calc = ChiralGranular(kn=1.0, kt=kt, zeta_n=1.0, zeta_t=0.5, mu=MU, eps=eps, **LAW)
     return atoms
 
 
-def _rij(eng, ii, jj):
-    H = eng.get_cell()[0]
-    d = eng.pos[ii] - eng.pos[jj]
-    f = d @ np.linalg.inv(H).T
-    f -= np.round(f)
-    return f @ H.T
+def _rij(dyn, ii, jj):
+    """Minimum-image r_i - r_j of the listed pairs."""
+    pos = dyn.atoms.positions[:, :2]
+    return Cell.from_atoms(dyn.atoms).minimum_image(pos[ii] - pos[jj])
 
 
 def strain_step(dyn, mode, mag, history="keep"):
     """apply_strain, optionally followed by the affine load of the tangential springs."""
-    eng = dyn.engine
     if history == "keep":
         return dyn.apply_strain(mode, mag)
-    ii, jj, kk, ss, st, _, _ = eng.pairs()
-    r = _rij(eng, ii, jj)
+    ii, jj, kk, ss, st, _, _ = dyn.pair_history()
+    r = _rij(dyn, ii, jj)
     F = dyn.apply_strain(mode, mag)
-    i2, j2, _, ss2, st2, _, _ = eng.pairs()
+    i2, j2, _, ss2, st2, _, _ = dyn.pair_history()
     assert np.array_equal(ii, i2) and np.array_equal(jj, j2), "list rebuilt by the step"
     d = np.linalg.norm(r, axis=1)
     t = np.stack([-r[:, 1], r[:, 0]], 1) / d[:, None]
     ds = np.einsum("ka,ka->k", r @ (F - np.eye(2)).T, t)
     on = st != 0 if history == "affine" else st == 1
     s = ss + np.where(on, ds, 0.0)
-    eng.set_history(s, st)
-    dyn._initial_forces()
-    dyn._pull()
+    state = dyn.get_state()
+    state["pair_s"] = s
+    dyn.set_state(state, recompute_forces=True)
     return F
 
 
@@ -114,26 +116,24 @@ class StepET(ElasticTensor):
 def record_period(dyn, nsp):
     """Per-step contact data over one period: fn, ft, state (nsp, npairs), bond family
     (npairs,), and the normal / tangential parts of the IK stress (period averages, 2x2)."""
-    eng = dyn.engine
-    eng.store_pair = True
+    dyn.record_contacts(True)
     FN, FT, ST = [], [], []
     sig_n = np.zeros((2, 2))
     sig_t = np.zeros((2, 2))
     for _ in range(nsp):
-        code, _ = eng.run(1)
-        assert code == 0
-        ii, jj, kk, ss, st, fn, ft = eng.pairs()
-        r = _rij(eng, ii, jj)
+        dyn.run(1)
+        ii, jj, kk, ss, st, fn, ft = dyn.pair_history()
+        r = _rij(dyn, ii, jj)
         d = np.linalg.norm(r, axis=1)
         nh = r / d[:, None]
         th = np.stack([-nh[:, 1], nh[:, 0]], 1)
-        area = abs(np.linalg.det(eng.get_cell()[0]))
+        area = abs(np.linalg.det(dyn.atoms.cell.array[:2, :2]))
         sig_n -= np.einsum("k,ka,kb->ab", fn, nh, r) / area / nsp
         sig_t -= np.einsum("k,ka,kb->ab", ft, th, r) / area / nsp
         FN.append(fn)
         FT.append(ft)
         ST.append(st)
-    eng.store_pair = False
+    dyn.record_contacts(False)
     ang = np.degrees(np.arctan2(r[:, 1], r[:, 0])) % 180.0
     fam = np.round(ang / 60.0).astype(int) % 3
     return dict(fn=np.array(FN), ft=np.array(FT), st=np.array(ST), fam=fam, ang=ang,
@@ -150,16 +150,15 @@ def second_route(n, kt, angle=0.0, scheme="verlet", dt=0.01, history="keep", ste
     atoms = scene(n, kt, angle)
     dyn = DrivenDynamics(atoms, dt, drive=OscillatoryShear(1e-3, 1.0), scheme=scheme)
     nsp = int(round(1.0 / dt))
-    dyn.engine.run(equilibrate * nsp)
-    dyn._pull()
-    S0 = clone_state(dyn.engine)
-    dyn.engine.run(relax * nsp)
+    dyn.run(equilibrate * nsp)
+    S0 = dyn.get_state()
+    dyn.run(relax * nsp)
     base = record_period(dyn, nsp)
     out = {}
     for mode in (2, 3):
-        restore_state(dyn, S0)
+        dyn.set_state(S0)
         strain_step(dyn, mode, step, history)
-        dyn.engine.run(relax * nsp)
+        dyn.run(relax * nsp)
         out[mode] = record_period(dyn, nsp)
     # moduli split into normal / tangential parts
     Cn = {m: (comps(out[m]["sig_n"]) - comps(base["sig_n"])) / step for m in (2, 3)}
@@ -230,9 +229,14 @@ if __name__ == "__main__":
     ap.add_argument("--kt", type=float, nargs="+", default=[10.0, 100.0])
     ap.add_argument("--rows", nargs="+", default=list(ROWS))
     ap.add_argument("--n", type=int, default=4)
-    ap.add_argument("--label", default=None, help="label of the row (engine variants)")
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--sense", choices=("force", "velocity", "centre-velocity"),
+                    default="force", help="chiral-sense rule of every row (docs/model.md)")
+    ap.add_argument("--truncation", choices=("total", "spring"), default="total",
+                    help="what the Coulomb cap truncates (docs/model.md)")
+    ap.add_argument("--label", default=None, help="label prefix of the rows")
+    ap.add_argument("--json", default=None, help="write the rows as JSON to this file")
     a = ap.parse_args()
+    LAW.update(sense=a.sense, truncation=a.truncation)
     rows = []
     print(HEAD)
     for kt in a.kt:

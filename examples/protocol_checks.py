@@ -23,7 +23,7 @@ import os
 import time
 import warnings
 
-from chiralgran.measure import ElasticTensor, _steps_per_period
+from chiralgran.measure import ElasticTensor, steps_per_period
 from chiralgran.build import lattice_scene
 
 from _common import write_data
@@ -41,7 +41,7 @@ class PhaseShiftedSteps(ElasticTensor):
     phase = 0.0
 
     def _apply_step(self, dyn, mode, magnitude):
-        nsp = _steps_per_period(self.period, self.dt)
+        nsp = steps_per_period(self.period, self.dt)
         k = int(round(self.phase * nsp))
         if k:
             dyn.run(k)

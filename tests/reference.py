@@ -54,11 +54,10 @@ def drive_rates(drive, t, dt, velocity, rates):
     V plays dD/dt: image velocities are V href k, the streaming velocity gradient is
     L = V D^-1, and A plays D'' D^-1 (the SLLOD acceleration gradient).
 
-    rates="analytic": docs/model.md as written: V = D'(t), A = D''(t) D^-1 for every
-        velocity type.
-    rates="discrete": NOTE the engine (``_rates`` in _engine.pyx)
-        replaced the analytic rates by finite differences of D that make velocity Verlet
-        carry an affine state exactly with the cell; docs/model.md does not (yet) say so:
+    rates="analytic": the SM's rates V = D'(t), A = D''(t) D^-1 for every velocity type.
+    rates="discrete": the rates of docs/model.md ("Drive rates") and of the engine
+        (``drive_rates`` in _cell.pxd): finite differences of D that make velocity Verlet
+        carry an affine state exactly with the cell:
             velocity "full" (compute, v_n):          V = (D(t+dt) - D(t-dt)) / 2dt
             velocity "half" (v_{n+1/2}):             V = (D(t) - D(t-dt)) / dt
             velocity "predicted" (v* = v_{n+1/2} + dt/2 a_n):

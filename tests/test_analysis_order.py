@@ -68,3 +68,22 @@ def test_relax_refuses_an_impossible_density():
     atoms.set_cell(atoms.cell.array * 0.7, scale_atoms=True)    # phi ~ 1.9
     with pytest.raises(ValueError, match="lower the packing fraction"):
         cg.build.relax(atoms, max_overlap=0.05, steps=300)
+
+
+@pytest.mark.parametrize("cell", [(12.0, 10.0), (12.0, 10.0, 1.0), [12.0, 10.0, 5.0],
+                                  (12.0, 10.0, 1.0, 90.0, 90.0, 90.0),
+                                  [[12.0, 0.0], [0.0, 10.0]], np.diag([12.0, 10.0, 3.0])])
+def test_discs_accepts_the_cells_ase_accepts(cell):
+    a = cg.build.discs([[1.0, 1.0], [5.0, 5.0]], 1.0, cell)
+    assert np.allclose(a.cell.array[:2, :2], [[12.0, 0.0], [0.0, 10.0]])
+    assert a.get_volume() == pytest.approx(120.0 * a.cell.array[2, 2])
+
+
+def test_discs_takes_a_tilted_cell_from_cell_parameters():
+    a = cg.build.discs([[1.0, 1.0]], 1.0, (12.0, 10.0, 1.0, 90.0, 90.0, 60.0))
+    assert np.allclose(a.cell.array[1, :2], [10.0 * np.cos(np.pi / 3), 10.0 * np.sin(np.pi / 3)])
+
+
+def test_discs_refuses_a_cell_out_of_the_plane():
+    with pytest.raises(ValueError, match="xy plane"):
+        cg.build.discs([[1.0, 1.0]], 1.0, (12.0, 10.0, 1.0, 80.0, 90.0, 90.0))

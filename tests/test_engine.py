@@ -515,3 +515,66 @@ def test_contact_forces_sum_to_the_calculator_forces():
     assert np.allclose(f, ref.get_forces()[:, :2], rtol=0, atol=1e-13)
     assert np.abs(f).max() > 1e-3
     assert np.allclose(c.fn, 1.0 * (2.0 - np.linalg.norm(c.rij, axis=1)), atol=1e-13)
+
+
+@pytest.mark.parametrize("nthreads", [1, 2])
+def test_evaluate_changes_no_buffer(nthreads):
+    """Evaluations never change the engine: every array it owns (state, integrator
+    buffers, thread buffers, predicted velocities, the list with history and recorded pair
+    forces) hashes the same before and after get_stress, get_potential_energy,
+    get_stress_full, contacts(), the measurement's contact statistics and a raw
+    Engine.evaluate with pair output; and the next step is the same as without them
+    (zeta > 0 and a SLLOD drive: one-body forces depend on the velocities)."""
+    import hashlib
+
+    def digest(eng):
+        h = hashlib.sha256()
+        for k, v in sorted(eng._buffers().items()):
+            h.update(k.encode())
+            h.update(np.ascontiguousarray(v).tobytes())
+        return h.hexdigest()
+
+    def make():
+        a = cg.build.lattice_scene(6, 6, eps=0.6, zeta=0.5, zeta_r=0.3, nthreads=nthreads)
+        d = cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0),
+                              scheme="verlet-predicted",
+                              loads=[cg.PointLoad([2], force=(1e-4, 0.0))])
+        d.record_contacts(True)
+        d.run(237)
+        return a, d
+    a1, d1 = make()
+    a2, d2 = make()
+    before = digest(d2._engine)
+    a2.get_stress()
+    a2.get_potential_energy()
+    a2.calc.get_stress_full()
+    d2.contacts()
+    d2.contacts(source="step")
+    cg.measure.contact_statistics(d2)
+    view(d2).evaluation(pairs=True)
+    assert digest(d2._engine) == before
+    d1.run(50)
+    d2.run(50)
+    assert digest(d1._engine) == digest(d2._engine)
+
+
+def test_cell_wrap_and_box_flip_are_the_engines():
+    """Cell.wrap and Cell.reduced are the compiled code of the engine: positions outside a
+    tilted cell wrapped by a list rebuild equal Cell.wrap of them bit for bit, and a cell
+    tilted past half a box length is flipped to Cell.reduced()."""
+    rng = np.random.default_rng(8)
+    H = np.array([[20.0, 14.0], [0.0, 18.0]])               # tilt 0.7: a flip is due
+    pos = rng.uniform(-0.5, 1.5, (30, 2)) @ H.T              # many outside the cell
+    atoms = cg.build.discs(pos, 0.5, H.T)
+    atoms.calc = cg.ChiralGranular(**PAPER)
+    cell = cg.Cell.from_atoms(atoms)
+    red, m = cell.reduced()
+    assert m == 1 and abs(red.tilt) <= 0.5
+    eng = view(atoms.calc._engine_for(atoms))
+    eng.rebuild_list()
+    np.testing.assert_array_equal(eng.cell()[0], red.matrix)
+    np.testing.assert_array_equal(eng.pos, red.wrap(pos))
+    f = red.fractional(eng.pos)
+    assert np.all((f >= 0) & (f < 1))
+    assert np.abs(red.wrap(pos) - pos).max() > 1.0           # something was wrapped
+    np.testing.assert_allclose(cell.widths, [20.0 * 18.0 / np.hypot(14.0, 18.0), 18.0])

@@ -422,3 +422,22 @@ def test_lab_frame_drag_collapses_Ko():
     assert et.spinning
     assert et.Ko_over_G < 0.15
     assert et.moduli["G1"] - et.moduli["G2"] > 0.1
+
+
+def test_cli_moduli_sense_reaches_the_model(tmp_path, capsys):
+    """--sense velocity reaches the calculator, the JSON and the summary, and it changes
+    the physics: the velocity rule caps some forces along the slip and Ko/G drops from
+    0.414 to ~0.21 (docs/validation.md, 'Why Ko/G differs from 0.4')."""
+    args = ["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "100", "--relax", "10",
+            "--average", "10", "--nsteps", "2", "--modes", "23", "--no-passive", "--quiet",
+            "--no-figure", "--out", str(tmp_path)]
+    out = {}
+    for sense in ("force", "velocity"):
+        assert main(args + ["--sense", sense, "--json"]) == 0
+        d = json.loads(capsys.readouterr().out)
+        assert d["parameters"]["sense"] == sense
+        out[sense] = d["Ko_over_G"]
+    assert out["force"] == pytest.approx(0.414, rel=0.03)
+    assert out["velocity"] < 0.7 * out["force"]
+    assert main(args + ["--sense", "velocity"]) == 0
+    assert "sense=velocity" in capsys.readouterr().out

@@ -15,9 +15,8 @@ import chiralgran as cg
 from probe import view
 from reference import SCHEMES, drive_rates, reference_forces, reference_step, state_from_engine
 
-#: drive-rate convention of the engine (reference.drive_rates).  NOTE docs/model.md states
-#: analytic rates (L = D' D^-1, A = D'' D^-1, image velocity H'(t)); the engine's
-#: ``_rates`` uses finite differences of D; see reference.drive_rates.
+#: drive-rate convention of the engine and of docs/model.md ("Drive rates"): finite
+#: differences of D (reference.drive_rates), not the SM's analytic D' D^-1 and D'' D^-1.
 ENGINE_RATES = "discrete"
 
 RTOL = 1e-12
@@ -149,10 +148,9 @@ def test_step_matches_reference(scheme, case, variant):
 
 
 def test_engine_drive_rates_are_not_the_analytic_ones():
-    """Pins the discrepancy with docs/model.md noted at ENGINE_RATES: with the analytic rates
-    of the document the driven step disagrees with the engine at O(dt^2) (>> round-off),
-    while it agrees with the discrete rates to round-off (test above).  Update the document
-    or the engine, then ENGINE_RATES and this test."""
+    """The rates matter and are the documented ones: with the SM's analytic rates the driven
+    step disagrees with the engine at O(dt^2) (>> round-off), while it agrees with the
+    discrete rates of docs/model.md ("Drive rates") to round-off (test above)."""
     atoms, dyn = dynamics("driven", "verlet")
     eng = view(dyn)
     eng.rebuild_list()

@@ -18,6 +18,10 @@ __all__ = ["discs", "triangular_lattice", "lattice_spacing", "lattice_scene"]
 
 
 def _ase_cell(cell):
+    """3x3 ASE cell (rows = vectors) from what ``ase.Atoms(cell=...)`` accepts for a cell
+    in the xy plane: (Lx, Ly), (Lx, Ly, Lz), 6 cell parameters (a, b, c, alpha, beta,
+    gamma) with alpha = beta = 90, a 2x2 or 3x3 matrix with the cell vectors as rows, an
+    ase Cell, or a chiralgran Cell."""
     if isinstance(cell, Cell):
         return cell.to_ase()
     c = np.asarray(cell, dtype=float)
@@ -25,17 +29,35 @@ def _ase_cell(cell):
     out[2, 2] = 1.0
     if c.shape == (2,):
         out[0, 0], out[1, 1] = c
+    elif c.shape == (3,):
+        out = np.diag(c)
+    elif c.shape == (6,):
+        from ase.geometry import cellpar_to_cell
+        out = cellpar_to_cell(c)
     elif c.shape == (2, 2):
         out[:2, :2] = c          # rows = cell vectors, as in ASE
     elif c.shape == (3, 3):
         out = c.copy()
     else:
-        raise ValueError(f"cell must be (Lx, Ly), a 2x2 or 3x3 matrix with cell vectors as rows "
+        raise ValueError(f"cell must be (Lx, Ly), (Lx, Ly, Lz), 6 cell parameters (a, b, c, "
+                         f"alpha, beta, gamma), a 2x2 or 3x3 matrix with cell vectors as rows "
                          f"(ASE convention), or a chiralgran.Cell; got shape {c.shape}")
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"cell contains NaN or inf: {np.asarray(cell).tolist()}; pass finite "
+                         "cell lengths or vectors")
+    if np.any(np.abs(out[:2, 2]) > 1e-12 * np.abs(out).max()) or \
+            np.any(np.abs(out[2, :2]) > 1e-12 * np.abs(out).max()):
+        raise ValueError("the cell must lie in the xy plane with the third vector along z "
+                         "(cell parameters alpha = beta = 90); got "
+                         f"{np.round(out, 12).tolist()}")
+    out[:2, 2] = 0.0
+    out[2, :2] = 0.0
+    if out[2, 2] <= 0:
+        out[2, 2] = 1.0
     return out
 
 
-def discs(positions, radii, cell, pbc=(True, True, False), density=DENSITY):
+def discs(positions, radii, cell, pbc=(True, True, False), density: float = DENSITY) -> Atoms:
     """Discs at ``positions`` with ``radii`` in ``cell``.
 
     Parameters
@@ -44,7 +66,8 @@ def discs(positions, radii, cell, pbc=(True, True, False), density=DENSITY):
         Centres (length); z must be 0.
     radii : float or array_like, shape (N,)
         Radii R_i > 0 (length).
-    cell : (Lx, Ly), (2, 2) or (3, 3) array with cell vectors as rows, or Cell
+    cell : (Lx, Ly), (Lx, Ly, Lz), (a, b, c, alpha, beta, gamma), (2, 2) or (3, 3) array with
+        cell vectors as rows (what ``ase.Atoms(cell=...)`` accepts), or Cell
     pbc : tuple of bool, shape (3,)
         Periodicity; z is never periodic.
     density : float
@@ -79,14 +102,15 @@ def discs(positions, radii, cell, pbc=(True, True, False), density=DENSITY):
     return atoms
 
 
-def lattice_spacing(phi, radius=RADIUS):
+def lattice_spacing(phi: float, radius: float = RADIUS) -> float:
     """Nearest-neighbour spacing of a triangular lattice of discs at packing fraction phi."""
     if not 0 < phi < 1:
         raise ValueError(f"packing fraction must be in (0, 1), got {phi!r}")
     return radius * np.sqrt(2 * np.pi / (np.sqrt(3) * phi))
 
 
-def triangular_lattice(nx, ny, phi, radius=RADIUS, density=DENSITY, angle=0.0):
+def triangular_lattice(nx: int, ny: int, phi: float, radius: float = RADIUS,
+                       density: float = DENSITY, angle: float = 0.0) -> Atoms:
     """Periodic triangular lattice of ``nx * ny`` equal discs.
 
     Parameters
@@ -130,7 +154,8 @@ def triangular_lattice(nx, ny, phi, radius=RADIUS, density=DENSITY, angle=0.0):
     return discs(np.column_stack([x, y]), radius, L, density=density)
 
 
-def lattice_scene(nx=16, ny=16, phi=0.92, eps=0.6, nthreads=None, **model):
+def lattice_scene(nx: int = 16, ny: int = 16, phi: float = 0.92, eps: float = 0.6,
+                  nthreads: int | None = None, **model) -> Atoms:
     """Triangular lattice (bonds along x) with a :class:`~chiralgran.ChiralGranular`
     calculator: the scene of the paper's Fig. 2-3 measurements.
 

@@ -15,8 +15,8 @@ from ..checks import check_positive, deepest_overlap
 __all__ = ["relax"]
 
 
-def relax(atoms, max_overlap=0.05, fmax=None, steps=20000, kn=1.0, maxstep=None,
-          logfile=None):
+def relax(atoms, max_overlap: float = 0.05, fmax: float | None = None, steps: int = 20000,
+          kn: float = 1.0, maxstep: float | None = None, logfile=None) -> float:
     """Relax overlaps in place with FIRE until the deepest one is below ``max_overlap``.
 
     Parameters
