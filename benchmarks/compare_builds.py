@@ -48,7 +48,7 @@ for k in ("pos", "vel", "omega", "theta"):
 print("RESULT", len(atoms), t1 - t0, c1 - c0, h.hexdigest()[:16], os.getloadavg()[0])
 '''
 
-RUN_SYMBOL = "__pyx_pf_10chiralgran_7_engine_6Engine_*run"
+RUN_SYMBOL = "__pyx_pw_10chiralgran_7_engine_6Engine_*run"
 
 
 def child(tree, nx, ny, steps, callgrind=False):

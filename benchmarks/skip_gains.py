@@ -34,7 +34,7 @@ atoms, dyn = make_dynamics({n}, 1, {variant!r})
 dyn._engine.run({steps})
 print("N", len(atoms))
 '''
-RUN_SYMBOL = "__pyx_pf_10chiralgran_7_engine_6Engine_*run"
+RUN_SYMBOL = "__pyx_pw_10chiralgran_7_engine_6Engine_*run"
 
 
 def count(variant, n=1000, steps=100):

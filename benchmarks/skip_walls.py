@@ -31,7 +31,7 @@ print("walls", int((~view(dyn).mobile).sum()), "pairs", view(dyn).npairs)
 dyn._engine.run(100)
 print("N", len(atoms))
 '''
-RUN_SYMBOL = "__pyx_pf_10chiralgran_7_engine_6Engine_*run"
+RUN_SYMBOL = "__pyx_pw_10chiralgran_7_engine_6Engine_*run"
 
 
 def count(walls, steps=100):
