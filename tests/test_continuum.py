@@ -1,0 +1,179 @@
+"""Continuum consequences of odd elasticity (chiralgran.theory, chiralgran.cycles):
+Green's function, box-averaged rotation, work cycles, wave stability, and short driven
+runs (point force, strain loop, boundary drive) whose signs the theory predicts."""
+import numpy as np
+import pytest
+
+import chiralgran as cg
+from chiralgran import theory as th
+
+# the default scene's measured moduli (docs/figures/sm_full_tensor.json, case i)
+B, G, KO = 0.8723, 0.4232, 0.1754
+
+
+def _centred_grid(L, n, Ko, C=None):
+    C = th.isotropic_tensor(B, G, Ko) if C is None else C
+    x, y, ux, uy = th.periodic_green((L, L), (1.0, 0.0), C, (n, n))
+    X = np.where(x >= L / 2, x - L, x)
+    Y = np.where(y >= L / 2, y - L, y)
+    return X, Y, ux, uy
+
+
+def _differences(X, Y, ux, uy, sel, ref):
+    return np.stack([ux - ux[ref][0], uy - uy[ref][0]], -1)[sel]
+
+
+@pytest.mark.parametrize("Ko", [KO, 0.0, -0.6])
+def test_closed_form_matches_fft_near_the_force(Ko):
+    """Near the force the periodic solution is the infinite-medium one plus a smooth field
+    that is even in r (no linear term): displacement differences agree to O((r/L)^2);
+    the closed form with -Ko is far off (the odd part is resolved)."""
+    L, n = 128.0, 256
+    X, Y, ux, uy = _centred_grid(L, n, Ko)
+    r = np.hypot(X, Y)
+    sel, ref = (r > 4) & (r < L / 16), (X == 4) & (Y == 0)
+    du = _differences(X, Y, ux, uy, sel, ref)
+    gx, gy = th.green_displacement(X, Y, (1.0, 0.0), B, G, Ko)
+    assert th.relative_l2(du, _differences(X, Y, gx, gy, sel, ref)) < 0.01
+    if Ko != 0:
+        wx, wy = th.green_displacement(X, Y, (1.0, 0.0), B, G, -Ko)
+        assert th.relative_l2(du, _differences(X, Y, wx, wy, sel, ref)) > 0.1
+
+
+def test_closed_form_solves_the_odd_navier_equation():
+    """Finite differences of the closed form satisfy B grad div u + G lap u + Ko eps lap u = 0
+    away from the origin (to the O(h^2) truncation error), and not with Ko -> -Ko."""
+    h = 1e-3
+    x0 = np.array([3.0, -2.0, 0.5])
+    y0 = np.array([1.0, 4.0, -5.0])
+    F = (0.3, -0.8)
+
+    def u(dx, dy, Ko):
+        return np.array(th.green_displacement(x0 + dx, y0 + dy, F, B, G, Ko))
+
+    def residual(Ko_true, Ko_op):
+        c = u(0, 0, Ko_true)
+        uxx = (u(h, 0, Ko_true) - 2 * c + u(-h, 0, Ko_true)) / h**2
+        uyy = (u(0, h, Ko_true) - 2 * c + u(0, -h, Ko_true)) / h**2
+        uxy = (u(h, h, Ko_true) - u(h, -h, Ko_true) - u(-h, h, Ko_true)
+               + u(-h, -h, Ko_true)) / (4 * h * h)
+        lap = uxx + uyy
+        grad_div = np.array([uxx[0] + uxy[1], uxy[0] + uyy[1]])
+        odd = np.array([lap[1], -lap[0]])
+        return B * grad_div + G * lap + Ko_op * odd, np.abs(G * lap).max()
+
+    res, scale = residual(KO, KO)
+    assert np.abs(res).max() < 1e-4 * scale
+    res_wrong, _ = residual(KO, -KO)
+    assert np.abs(res_wrong).max() > 0.1 * scale
+
+
+def test_zero_odd_modulus_is_kelvin():
+    """Ko = 0: the closed form is Kelvin's plane solution (Lame mu = G, lambda = B - G)."""
+    rng = np.random.default_rng(1)
+    x, y = rng.normal(0, 5, (2, 50))
+    for F in ((1.0, 0.0), (0.2, -0.7)):
+        for a in (1.0, 0.3):
+            g = th.green_displacement(x, y, F, B, G, 0.0, a)
+            k = th.kelvin_displacement(x, y, F, G, B - G, a)
+            np.testing.assert_allclose(g, k, rtol=1e-12, atol=1e-15)
+    # the odd part is a rotation-like extra: not Kelvin at Ko != 0
+    g = th.green_displacement(x, y, (1.0, 0.0), B, G, KO)
+    k = th.kelvin_displacement(x, y, (1.0, 0.0), G, B - G)
+    assert np.abs(np.array(g) - np.array(k)).max() > 1e-2
+
+
+def test_full_tensor_path_matches_the_isotropic_operator():
+    """C_ijkl k_j k_l of the isotropic 4x4 C is B k k + (G I + Ko eps) k^2, and the Fourier
+    series at the grid nodes equals the FFT grid (two code paths)."""
+    kx, ky = np.array([0.3, -1.2]), np.array([0.8, 0.4])
+    M = th.acoustic_matrix(kx, ky, th.isotropic_tensor(B, G, KO))
+    eps = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    for i in range(2):
+        k = np.array([kx[i], ky[i]])
+        np.testing.assert_allclose(M[i], B * np.outer(k, k) + (G * np.eye(2) + KO * eps) * (k @ k))
+    C = np.array([[0.87, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0],
+                  [0.034, 0.0, 0.423, 0.173], [0.378, 0.0, -0.177, 0.423]])
+    x, y, ux, uy = th.periodic_green((30.0, 26.0), (1.0, 0.5), C, (32, 24))
+    pts = np.column_stack([x.ravel(), y.ravel()])[::7]
+    px, py = th.periodic_displacement(pts, (30.0, 26.0), (1.0, 0.5), C, (32, 24))
+    np.testing.assert_allclose(px, ux.ravel()[::7], atol=1e-12)
+    np.testing.assert_allclose(py, uy.ravel()[::7], atol=1e-12)
+    assert abs(ux.mean()) < 1e-14 and abs(uy.mean()) < 1e-14          # k = 0 removed
+
+
+@pytest.mark.parametrize("form", ["arctan"])
+def test_mean_rotation_zero_without_odd_modulus_and_odd_in_Ko(form):
+    """<u_phi> = 0 at Ko = 0 (mirror symmetry y -> -y) and <u_phi>(-Ko) = -<u_phi>(Ko) != 0,
+    for the infinite-medium box average and for the periodic solution; Ko > 0 turns the
+    near field counterclockwise (docs/model.md)."""
+    cell = (30.0, 26.0)
+    assert abs(th.box_mean_rotation(B, G, 0.0, cell, form=form)) < 1e-12
+    plus = th.box_mean_rotation(B, G, KO, cell, form=form)
+    minus = th.box_mean_rotation(B, G, -KO, cell, form=form)
+    assert plus > 0.05 and abs(plus + minus) < 1e-12
+    per = []
+    for Ko in (0.0, KO, -KO):
+        _, _, ux, uy = th.periodic_green(cell, (1.0, 0.0), th.isotropic_tensor(B, G, Ko),
+                                         (60, 52))
+        per.append(th.mean_rotation_angle(ux, uy, (1.0, 0.0), form))
+    assert abs(per[0]) < 1e-12 and per[1] > 0.02 and abs(per[1] + per[2]) < 1e-12
+    # near the force the displacement turns counterclockwise for Ko > 0
+    ux, uy = th.green_displacement(0.0, 2.0, (1.0, 0.0), B, G, KO, a=10.0)
+    assert ux > 0 and uy > 0
+
+
+def test_cycle_work_is_minus_Ko_times_signed_area_for_a_linear_law():
+    """W = (1/2) oint sigma_a de_a = -Ko x signed area exactly for any linear law (G1 != G2,
+    Ke, C20, C30 and a prestress do not contribute), on a rectangle and on a pentagon in the
+    (e2, e3) plane; the sign flips with the sense of the loop."""
+    rng = np.random.default_rng(7)
+    C = rng.normal(size=(4, 4))
+    s0 = rng.normal(size=4)
+    Ko = 0.5 * (C[2, 3] - C[3, 2])
+    loops = [np.array([[0, 0], [2e-4, 0], [2e-4, 1e-4], [0, 1e-4]]),
+             np.array([[0, 0], [3e-4, -1e-4], [4e-4, 2e-4], [1e-4, 3e-4], [-1e-4, 1e-4]])]
+    for p in loops:
+        e = np.zeros((len(p), 4))
+        e[:, 2:] = p
+        area = th.signed_area(p[:, 0], p[:, 1])
+        assert area > 0
+        W = th.cycle_work(e, s0 + e @ C.T)
+        assert W == pytest.approx(th.odd_cycle_work(Ko, area), rel=1e-10)
+        Wr = th.cycle_work(e[::-1], (s0 + e @ C.T)[::-1])
+        assert Wr == pytest.approx(-W, rel=1e-10)
+    # a symmetric (Ko = 0) law gives no work
+    Cs = C + C.T
+    e = np.zeros((4, 4))
+    e[:, 2:] = loops[0]
+    assert abs(th.cycle_work(e, e @ Cs.T)) < 1e-20
+
+
+def test_wave_stability_analytic_cases():
+    """Plane waves of rho u'' = -Gamma u' - M(k) u against the closed-form conditions."""
+    k = np.linspace(0.05, 3.0, 60)
+    kx, ky = 0.6 * k, 0.8 * k
+    # no odd waves (Delta < 0, the default lattice): never growing, with or without drag
+    assert th.odd_wave_discriminant(B, G, KO) < 0
+    C = th.isotropic_tensor(B, G, KO)
+    assert th.wave_growth_rates(kx, ky, C, 0.92, drag=0.1).real.max() < 0
+    assert th.wave_growth_rates(kx, ky, C, 0.92).real.max() < 1e-10
+    assert th.critical_wavenumber(B, G, KO, 0.0, 0.92, 0.1) == np.inf
+    # SM: A = 0, B = 2G -> odd waves for Ko > G
+    assert th.odd_wave_discriminant(2 * G, G, 1.01 * G) > 0 > th.odd_wave_discriminant(
+        2 * G, G, 0.99 * G)
+    # odd waves (Ko = 1.6 G): without drag every k grows; with drag only |k| > k_c
+    Ko = 1.6 * G
+    C = th.isotropic_tensor(B, G, Ko)
+    assert (th.wave_growth_rates(kx, ky, C, 0.92).real.max(-1) > 0).all()
+    kc = th.critical_wavenumber(B, G, Ko, 0.0, 0.92, 0.3)
+    for f, grows in ((0.9, False), (1.1, True)):
+        s = th.wave_growth_rates(0.6 * f * kc, 0.8 * f * kc, C, 0.92, drag=0.3)
+        assert (s.real.max() > 0) == grows
+    # A enters as Ko (Ko - A): at A = Ko the waves are not odd
+    assert th.odd_wave_discriminant(B, G, Ko, A=Ko) < 0
+    # overdamped: s = -lambda / Gamma, oscillating at k^2 sqrt(Delta) / Gamma, decaying
+    s = th.wave_growth_rates(kx, ky, C, 0.0, drag=0.3)
+    d = th.odd_wave_discriminant(B, G, Ko)
+    np.testing.assert_allclose(np.abs(s.imag).max(-1), k**2 * np.sqrt(d) / 0.3, rtol=1e-10)
+    np.testing.assert_allclose(s.real.max(-1), -k**2 * (B / 2 + G) / 0.3, rtol=1e-10)
