@@ -3,14 +3,33 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["reduced_mass", "damping_ratio", "restitution", "contact_time",
-           "critical_timestep", "odd_modulus_prediction", "ODD_SIGN",
-           # continuum consequences (docs/model.md, "Continuum consequences")
-           "isotropic_tensor", "stiffness_tensor", "acoustic_matrix", "green_displacement",
-           "kelvin_displacement", "periodic_green", "periodic_displacement",
-           "rotation_angle", "mean_rotation_angle", "box_mean_rotation", "relative_l2",
-           "cycle_work", "signed_area", "odd_cycle_work", "odd_wave_discriminant",
-           "wave_growth_rates", "critical_wavenumber"]
+# continuum consequences: docs/model.md, "Continuum consequences"
+__all__ = [
+    "ODD_SIGN",
+    "acoustic_matrix",
+    "box_mean_rotation",
+    "contact_time",
+    "critical_timestep",
+    "critical_wavenumber",
+    "cycle_work",
+    "damping_ratio",
+    "green_displacement",
+    "isotropic_tensor",
+    "kelvin_displacement",
+    "mean_rotation_angle",
+    "odd_cycle_work",
+    "odd_modulus_prediction",
+    "odd_wave_discriminant",
+    "periodic_displacement",
+    "periodic_green",
+    "reduced_mass",
+    "relative_l2",
+    "restitution",
+    "rotation_angle",
+    "signed_area",
+    "stiffness_tensor",
+    "wave_growth_rates",
+]
 
 
 def reduced_mass(m1, m2):
@@ -276,7 +295,7 @@ def periodic_green(cell, force, C, shape=(128, 128)):
         Node positions in [0, L) and the displacement there.
     """
     Lx, Ly = _cell_lengths(cell)
-    kx, ky, uk = _spectrum(cell, force, C, shape)
+    _kx, _ky, uk = _spectrum(cell, force, C, shape)
     nx, ny = uk.shape[:2]
     u = np.fft.ifft2(uk, axes=(0, 1)).real * (nx * ny / (Lx * Ly))
     x, y = np.meshgrid(np.arange(nx) * Lx / nx, np.arange(ny) * Ly / ny, indexing="ij")

@@ -4,7 +4,6 @@ runs (point force, strain loop, boundary drive) whose signs the theory predicts.
 import numpy as np
 import pytest
 
-import chiralgran as cg
 from chiralgran import theory as th
 
 # the default scene's measured moduli (docs/figures/sm_full_tensor.json, case i)
