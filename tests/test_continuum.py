@@ -4,7 +4,10 @@ runs (point force, strain loop, boundary drive) whose signs the theory predicts.
 import numpy as np
 import pytest
 
+import chiralgran as cg
 from chiralgran import theory as th
+from chiralgran.cycles import StrainCycle, square_loop
+from chiralgran.response import PointForceResponse
 
 # the default scene's measured moduli (docs/figures/sm_full_tensor.json, case i)
 B, G, KO = 0.8723, 0.4232, 0.1754
@@ -176,3 +179,71 @@ def test_wave_stability_analytic_cases():
     d = th.odd_wave_discriminant(B, G, Ko)
     np.testing.assert_allclose(np.abs(s.imag).max(-1), k**2 * np.sqrt(d) / 0.3, rtol=1e-10)
     np.testing.assert_allclose(s.real.max(-1), -k**2 * (B / 2 + G) / 0.3, rtol=1e-10)
+
+
+# ------------------------------------------------------------------ short driven runs
+def _scene(eps):
+    return cg.build.lattice_scene(8, 8, eps=eps)
+
+
+@pytest.fixture(scope="module")
+def tensor_8x8():
+    """Full C of the driven 8x8 default lattice (the same entries as 16x16 to 1e-4)."""
+    return cg.measure.ElasticTensor(step=1e-6, nsteps=1, relax=10, average=5,
+                                    equilibrate=100).compute(_scene(0.6))
+
+
+def _response(eps, F=1e-3, equilibrate=100):
+    return PointForceResponse((F, 0.0), equilibrate=equilibrate, average=10).compute(
+        _scene(eps))
+
+
+def test_point_force_field_is_the_full_tensor_prediction(tensor_8x8):
+    """Driven lattice: the measured field is the periodic prediction of the full measured C
+    (rel. L2 < 0.2 without the loaded disc; 0.06 at 16x16) and not the isotropic one;
+    <u_phi> in the arctan form has the sign of the isotropic Ko > 0 prediction (and of the
+    SM's), in the atan2 form that of the full C; eps -> -eps is the exact mirror image."""
+    et = tensor_8x8
+    r = _response(0.6)
+    cell = (r.cell[0, 0], r.cell[1, 1])
+    u = r.displacement
+
+    def pred(C):
+        px, py = th.periodic_displacement(r.positions, cell, r.force, C, (16, 16))
+        return np.column_stack([px, py])
+
+    full = pred(et.C)
+    iso = pred(th.isotropic_tensor(et.moduli["B"], et.G, et.moduli["Ko"]))
+    e_full, e_iso = th.relative_l2(u[1:], full[1:]), th.relative_l2(u[1:], iso[1:])
+    assert e_full < 0.2 and e_full < 0.5 * e_iso
+    uphi = r.mean_angle()
+    assert uphi > 0.02 and th.mean_rotation_angle(iso[:, 0], iso[:, 1], r.force) > 0
+    assert r.mean_angle("atan2") * th.mean_rotation_angle(full[:, 0], full[:, 1], r.force,
+                                                          "atan2") > 0
+    m = _response(-0.6)
+    assert m.mean_angle() == pytest.approx(-uphi, rel=1e-6)
+    # the response is linear in F
+    half = _response(0.6, 5e-4)
+    assert th.relative_l2(u, 2 * half.displacement) < 1e-3
+
+
+def test_point_force_passive_lattice_does_not_rotate():
+    """eps = 0: the response is mirror symmetric, <u_phi> = 0 while the driven one is 0.1
+    rad (after the ~450 periods in which the passive lattice locks)."""
+    r = _response(0.0, 1e-4, equilibrate=500)
+    assert abs(r.mean_angle()) < 1e-3
+
+
+def test_strain_cycle_work_is_Ko_times_area(tensor_8x8):
+    """A square loop in (e2, e3) on the driven lattice: W = -Ko x signed area with the Ko of
+    ElasticTensor (to 1 %), W < 0 (work given) counterclockwise for eps > 0, and the
+    sign flips with the sense of the loop."""
+    Ko = tensor_8x8.moduli["Ko"]
+    kw = dict(substeps=1, equilibrate=100, relax=10, average=4, nblocks=2)
+    ccw = StrainCycle(square_loop(1e-4, "ccw"), **kw).compute(_scene(0.6))
+    cw = StrainCycle(square_loop(1e-4, "cw"), **kw).compute(_scene(0.6))
+    assert ccw.signed_area == pytest.approx(1e-8) and cw.signed_area == pytest.approx(-1e-8)
+    assert ccw.work < 0 < cw.work
+    assert ccw.work == pytest.approx(th.odd_cycle_work(Ko, ccw.signed_area), rel=0.01)
+    assert cw.work == pytest.approx(th.odd_cycle_work(Ko, cw.signed_area), rel=0.01)
+    assert abs(ccw.closure).max() < 1e-3 * abs(ccw.work) / 1e-4
