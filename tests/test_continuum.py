@@ -239,7 +239,7 @@ def test_strain_cycle_work_is_Ko_times_area(tensor_8x8):
     ElasticTensor (to 1 %), W < 0 (work given) counterclockwise for eps > 0, and the
     sign flips with the sense of the loop."""
     Ko = tensor_8x8.moduli["Ko"]
-    kw = dict(substeps=1, equilibrate=100, relax=10, average=4, nblocks=2)
+    kw = {"substeps": 1, "equilibrate": 100, "relax": 10, "average": 4, "nblocks": 2}
     ccw = StrainCycle(square_loop(1e-4, "ccw"), **kw).compute(_scene(0.6))
     cw = StrainCycle(square_loop(1e-4, "cw"), **kw).compute(_scene(0.6))
     assert ccw.signed_area == pytest.approx(1e-8) and cw.signed_area == pytest.approx(-1e-8)
