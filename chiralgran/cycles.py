@@ -68,6 +68,9 @@ class StrainCycle:
         every level.
     nblocks : int
         Blocks of whole periods for the standard errors.
+    phase : float
+        Phase of the drive (rad): gamma(t) = gamma_d sin(2 pi t / T_d + phase); pi is the
+        mirror image (y -> -y) of 0 for the whole history.
     offset : float
         Fraction of a period run after the equilibration, so that the steps fall at drive
         phase 2 pi offset (0: at phase 0, where gamma(t) = 0 and rising; 0.5: the mirror
@@ -80,7 +83,8 @@ class StrainCycle:
     """
 
     def __init__(self, vertices, substeps=2, amplitude=1e-3, period=1.0, dt=0.01,
-                 equilibrate=200, relax=100, average=20, nblocks=5, offset=0.0):
+                 equilibrate=200, relax=100, average=20, nblocks=5, phase=0.0,
+                 offset=0.0):
         v = np.asarray(vertices, float)
         if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
             raise ValueError(f"vertices must be a finite (V >= 3, 2) array of (e2, e3), got "
@@ -99,6 +103,7 @@ class StrainCycle:
             raise ValueError("average must be >= 2 periods (errors need blocks)")
         self.nblocks = int(nblocks)
         self.offset = float(offset)
+        self.phase = float(phase)
         k = self.offset * self.nsp
         if not 0 <= self.offset < 1 or abs(k - round(k)) > 1e-9:
             raise ValueError(f"offset must be in [0, 1) and a whole number of steps, got "
@@ -135,7 +140,8 @@ class StrainCycle:
         if not isinstance(atoms.calc, ChiralGranular):
             raise TypeError("atoms.calc must be a chiralgran.ChiralGranular calculator")
         t0 = time.perf_counter()
-        dyn = DrivenDynamics(atoms, self.dt, drive=OscillatoryShear(self.amplitude, self.period))
+        dyn = DrivenDynamics(atoms, self.dt, drive=OscillatoryShear(self.amplitude, self.period,
+                                                                   self.phase))
         avg = StressAverage(dyn)
         dyn.run(self.equilibrate * self.nsp + self._offset_steps)
         path = self.path
@@ -225,4 +231,4 @@ class StrainCycle:
                     "protocol": {"amplitude": self.amplitude, "period": self.period, "dt": self.dt,
                                   "equilibrate": self.equilibrate, "relax": self.relax,
                                   "average": self.average, "nblocks": self.nblocks,
-                                  "offset": self.offset}}
+                                  "offset": self.offset, "phase": self.phase}}
