@@ -136,8 +136,8 @@ def plot(path, out, series):
         ax[0].semilogy(np.arange(1, len(rms) + 1), rms, color=f"C{j}",
                        label=f"{label}: Delta = {sc['Delta']:+.2f}, Ko/G = {sc['Ko_over_G']:.2f}")
         k = [md["k"] for md in sc["modes"]]
-        ax[1].plot(k, [md["rate_undamped"] for md in sc["modes"]], "--", color=f"C{j}", lw=0.8)
-        ax[1].plot(k, [md["rate_dashpot"] for md in sc["modes"]], ":", color=f"C{j}", lw=0.8)
+        ax[1].plot(k, [md["rate_undamped"] for md in sc["modes"]], "x", color=f"C{j}")
+        ax[1].plot(k, [md["rate_dashpot"] for md in sc["modes"]], "+", color=f"C{j}")
         meas = [(md["k"], md["rate_measured"]) for md in sc["modes"]
                 if md["rate_measured"] is not None]
         if meas:
@@ -149,7 +149,7 @@ def plot(path, out, series):
     ax[1].axhline(0, color="k", lw=0.5)
     ax[1].set_xlabel("|k| of the mode")
     ax[1].set_ylabel("growth rate Re s (1 / time)")
-    ax[1].set_title("dashed: continuum, no damping; dotted: + dashpot estimate;\n"
+    ax[1].set_title("x: continuum, no damping; +: with a dashpot estimate;\n"
                     "dots: fitted growth of the mode in the simulation")
     ax[1].legend(fontsize=7)
     fig.tight_layout()

@@ -6,6 +6,7 @@ import pytest
 
 import chiralgran as cg
 from chiralgran import theory as th
+from chiralgran.boundary import boundary_scene, layer_index, layer_profile
 from chiralgran.cycles import StrainCycle, square_loop
 from chiralgran.response import PointForceResponse
 
@@ -247,3 +248,26 @@ def test_strain_cycle_work_is_Ko_times_area(tensor_8x8):
     assert ccw.work == pytest.approx(th.odd_cycle_work(Ko, ccw.signed_area), rel=0.01)
     assert cw.work == pytest.approx(th.odd_cycle_work(Ko, cw.signed_area), rel=0.01)
     assert abs(ccw.closure).max() < 1e-3 * abs(ccw.work) / 1e-4
+
+
+def _boundary_profile(eps):
+    atoms = boundary_scene(6, 12, eps=eps)
+    lay = layer_index(atoms.positions[:, 1])
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.BoundaryShear(1e-3, 5.0))
+    sp = cg.measure.EmergentSpin(amplitude=1e-3, period=5.0, equilibrate=20,
+                                 average=20).compute(atoms, dyn=dyn)
+    return layer_profile(sp.particle_spin, lay)[0]
+
+
+def test_boundary_drive_spins_the_bulk():
+    """12 layers driven by their walls (T_d = 5): the walls do not rotate, every layer's
+    spin is finite, the bulk (layers 2-9) spins clockwise for eps > 0 (mean < -1e-5), the
+    profile is reversed by eps -> -eps (to 1e-3: the mirror image also shifts the drive's
+    phase by pi, which the time average forgets only to ~1e-4) and 100x weaker for
+    eps = 0."""
+    om = _boundary_profile(0.6)
+    assert np.all(np.isfinite(om)) and om[0] == 0 and om[-1] == 0
+    bulk = om[2:-2]
+    assert bulk.mean() < -1e-5 and bulk.max() < 1e-8
+    np.testing.assert_allclose(_boundary_profile(-0.6), -om, rtol=1e-3, atol=1e-9)
+    assert np.abs(_boundary_profile(0.0)[2:-2]).max() < 1e-2 * abs(bulk.mean())
