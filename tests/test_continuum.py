@@ -271,3 +271,41 @@ def test_boundary_drive_spins_the_bulk():
     assert bulk.mean() < -1e-5 and bulk.max() < 1e-8
     np.testing.assert_allclose(_boundary_profile(-0.6), -om, rtol=1e-3, atol=1e-9)
     assert np.abs(_boundary_profile(0.0)[2:-2]).max() < 1e-2 * abs(bulk.mean())
+
+
+# ------------------------------------------------------------------ long validations
+@pytest.mark.validate
+def test_point_force_16x16_full_tensor_describes_the_field():
+    """docs/validation.md, "Continuum consequences": at 16x16 the full-C prediction is
+    within 8 % (rel. L2 without the loaded disc), the isotropic one off by > 30 %."""
+    et = cg.measure.ElasticTensor(step=1e-6, nsteps=2, relax=50, average=20,
+                                  equilibrate=200).compute(cg.build.lattice_scene(16, 16))
+    r = PointForceResponse((1e-3, 0.0), equilibrate=200, average=50).compute(
+        cg.build.lattice_scene(16, 16))
+    cell = (r.cell[0, 0], r.cell[1, 1])
+    errs = []
+    for C in (et.C, th.isotropic_tensor(et.moduli["B"], et.G, et.moduli["Ko"])):
+        px, py = th.periodic_displacement(r.positions, cell, r.force, C, (32, 32))
+        errs.append(th.relative_l2(r.displacement[1:], np.column_stack([px, py])[1:]))
+    assert errs[0] < 0.08 and errs[1] > 0.3
+
+
+def _perturbation_growth(mu, gamma, periods=300):
+    atoms = cg.build.lattice_scene(16, 16, mu=mu)
+    ref = atoms.positions[:, :2].copy()
+    atoms.positions[:, :2] += np.random.default_rng(1).normal(0, 1e-4, (len(atoms), 2))
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(gamma, 1.0))
+    dyn.run(100 * periods)
+    d = atoms.positions[:, :2] - ref
+    H = np.asarray(atoms.cell)[:2, :2]
+    fr = d @ np.linalg.inv(H)
+    d = (fr - np.round(fr)) @ H
+    return np.sqrt(((d - d.mean(0)) ** 2).sum(1).mean())
+
+
+@pytest.mark.validate
+def test_odd_waves_grow_where_predicted():
+    """mu = 4, gamma_d = 2e-3 (Ko = 1.64 G, Delta > 0): a 1e-4 perturbation grows; the
+    default lattice (Delta < 0) damps it (examples/stability_waves.py)."""
+    assert _perturbation_growth(4.0, 2e-3) > 1e-3
+    assert _perturbation_growth(1.0, 1e-3) < 1e-5
