@@ -384,6 +384,15 @@ class DrivenDynamics(MolecularDynamics):
         except AttributeError:  # older ASE
             return True
 
+    def set_loads(self, loads):
+        """Replace the constant point loads (a list of :class:`PointLoad`, or None) from the
+        next step on; the forces the next step starts from include them."""
+        self._engine_checked()
+        self.loads = list(loads or [])
+        self._set_loads()
+        self._prepare()
+        self._pull()
+
     def get_state(self) -> dict:
         """The complete state of the run (particles, cell, drive, contact history and the
         integrator's forces) as a dict of arrays: :meth:`set_state` continues from it bit

@@ -578,3 +578,21 @@ def test_cell_wrap_and_box_flip_are_the_engines():
     assert np.all((f >= 0) & (f < 1))
     assert np.abs(red.wrap(pos) - pos).max() > 1.0           # something was wrapped
     np.testing.assert_allclose(cell.widths, [20.0 * 18.0 / np.hypot(14.0, 18.0), 18.0])
+
+
+def test_set_loads_on_a_running_dynamics():
+    """Loads switched on between runs act from the next step: a free disc then accelerates
+    as F/m, exactly as with the load given at construction."""
+    def free(loads_at_start):
+        atoms = cg.build.discs([[5.0, 5.0]], 1.0, (20.0, 20.0))
+        atoms.calc = cg.ChiralGranular(**PAPER)
+        load = [cg.PointLoad([0], force=(0.2, -0.1), torque=0.05)]
+        dyn = cg.DrivenDynamics(atoms, 0.01, loads=load if loads_at_start else None)
+        if not loads_at_start:
+            dyn.run(0)
+            dyn.set_loads(load)
+        dyn.run(100)
+        return atoms.get_velocities()[0, :2].copy(), atoms.arrays["angular_velocities"][0]
+    a, b = free(True), free(False)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1] and a[1] == pytest.approx(0.05 / (np.pi / 2), rel=1e-12)
