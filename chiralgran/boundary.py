@@ -4,8 +4,9 @@ layers and slabs, and the spin profile across them.
 The slab is a triangular lattice (bonds along x) periodic in x only; the bottom and the top
 layer are the walls of :class:`chiralgran.BoundaryShear`.  Layers are the lattice rows,
 numbered from the bottom; slabs group ``per_slab`` consecutive layers (the SM
-coarse-grains over 10).  The per-slab elastic tensor waits for ``ElasticTensor`` with
-regions (issue 9); :func:`slab_index` is the region array it will take.
+coarse-grains over 10).  :func:`slab_index` is the region array of the per-slab stress
+and elastic tensor (``ElasticTensor(drive=BoundaryShear(...), regions=...)``); pass the
+wall mask to leave the walls out of every slab (docs/model.md, "Boundary-driven slabs").
 """
 from __future__ import annotations
 
@@ -53,12 +54,36 @@ def layer_index(y, phi=0.92, radius=1.0):
     return lab
 
 
-def slab_index(layers, per_slab=10):
+def slab_index(layers, per_slab=10, exclude=None):
     """Slab (layers // per_slab) of each disc from its :func:`layer_index`; the region
-    array for a per-slab stress (``chiralgran.observe.StressAverage(regions=...)``)."""
+    array for a per-slab stress (``chiralgran.observe.StressAverage(regions=...)``) or
+    tensor (``ElasticTensor(regions=...)``).
+
+    Parameters
+    ----------
+    layers : array_like of int (N,)
+        Layer of every disc.
+    per_slab : int
+        Layers per slab.
+    exclude : array_like of bool (N,), optional
+        Discs in no slab (region -1), e.g. ``BoundaryShear(...).wall_mask(atoms)``: a
+        region's stress is normalised by its share of the discs, so leaving the walls out
+        gives the edge slabs the area of the discs that have contacts on both sides.
+
+    Returns
+    -------
+    ndarray of int32 (N,)
+    """
     if per_slab < 1:
         raise ValueError(f"per_slab must be >= 1, got {per_slab!r}")
-    return (np.asarray(layers, int) // int(per_slab)).astype(np.int32)
+    out = (np.asarray(layers, int) // int(per_slab)).astype(np.int32)
+    if exclude is not None:
+        ex = np.asarray(exclude, bool)
+        if ex.shape != out.shape:
+            raise ValueError(f"exclude must have the shape of layers {out.shape}, got "
+                             f"{ex.shape}")
+        out[ex] = -1
+    return out
 
 
 def layer_profile(values, groups):
