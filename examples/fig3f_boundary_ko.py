@@ -9,7 +9,8 @@ bottom and top layers are the walls of ``BoundaryShear``), for (T_d, gamma_d) = 
 protocol of ``ElasticTensor`` with the slabs as regions (walls in no slab), modes e2 and
 e3 only (G = (C22 + C33)/2, Ko = (C23 - C32)/2), levels +1, -1 steps of ``--step``,
 ``relax`` periods after each step, ``average`` periods averaged; errors from 5 blocks of
-whole periods.  Omega is the spin of the unstrained (baseline) run of the protocol.  The
+whole periods.  The last equilibration period samples the layers' x oscillation: the
+local shear strain amplitude of every slab (how strongly the walls' drive reaches it).  Omega is the spin of the unstrained (baseline) run of the protocol.  The
 per-period slab response of the first level is kept (relaxation check), and the cost of
 the stress accumulation is measured side by side (steps with and without the per-slab
 stress average).  The JSON is rewritten after every case (atomically), so an interrupted
@@ -38,7 +39,7 @@ DT = 0.01
 # (T_d, gamma_d, equilibrate, relax, average) in periods; relax from the measured
 # relaxation of a step (docs/validation.md): ~3 periods at T_d = 100, ~15 at T_d = 20
 FMT = {"float": "{:.1e}".format}
-CASES = [(100.0, 1e-3, 25, 5, 10), (20.0, 1e-3, 150, 20, 60), (20.0, 2e-4, 150, 20, 60)]
+CASES = [(100.0, 1e-3, 25, 5, 10), (20.0, 1e-3, 300, 20, 60), (20.0, 2e-4, 300, 20, 60)]
 
 
 def write_atomic(data, path):
@@ -71,6 +72,32 @@ def stress_cost(nx, steps=2000):
     return out
 
 
+def drive_amplitude(dyn, lay, walls, per_slab, nsamp=50):
+    """Run one period sampling the mean x of every layer ``nsamp`` times: the amplitude of
+    its oscillation at the drive frequency (first Fourier coefficient, complex), and the
+    local shear strain amplitude |d x / d y| of every slab (top minus bottom layer of the
+    slab, walls included in the layer means)."""
+    drive = dyn.drive
+    nsp = round(drive.period / dyn.dt)
+    a = dyn.atoms
+    nl = lay.max() + 1
+    cnt = np.bincount(lay)
+    x, ys, ts = [], None, []
+    for _ in range(nsamp):
+        dyn.run(nsp // nsamp)
+        x.append(np.bincount(lay, a.positions[:, 0], nl) / cnt)
+        ts.append(dyn.time)
+        ys = np.bincount(lay, a.positions[:, 1], nl) / cnt
+    x = np.array(x)
+    w = np.exp(-2j * np.pi * np.asarray(ts) / drive.period)
+    amp = 2 * (x * w[:, None]).mean(0)                    # complex amplitude per layer
+    nsl = nl // per_slab
+    lo = np.array([i * per_slab for i in range(nsl)])
+    hi = np.minimum(lo + per_slab, nl - 1)
+    strain = np.abs(amp[hi] - amp[lo]) / (ys[hi] - ys[lo])
+    return np.abs(amp), np.angle(amp), strain
+
+
 def run_case(nx, period, gamma, equilibrate, relax, average, step, per_slab):
     atoms = boundary_scene(nx, LAYERS)
     drive = cg.BoundaryShear(gamma, period)
@@ -80,8 +107,9 @@ def run_case(nx, period, gamma, equilibrate, relax, average, step, per_slab):
     dyn = cg.DrivenDynamics(atoms, DT, drive=drive)
     nsp = round(period / DT)
     t = time.perf_counter()
-    dyn.run(equilibrate * nsp)
+    dyn.run((equilibrate - 1) * nsp)
     t_eq = time.perf_counter() - t
+    x_amp, x_phase, slab_strain = drive_amplitude(dyn, lay, walls, per_slab)
     et = cg.measure.ElasticTensor(drive=drive, dt=DT, step=step, levels=[1, -1], relax=relax,
                                   average=average, equilibrate=0, modes=(2, 3), regions=reg,
                                   nblocks=5)
@@ -112,6 +140,8 @@ def run_case(nx, period, gamma, equilibrate, relax, average, step, per_slab):
         "Ko_bulk_max": float(ko[bulk].max()),
         "Ko_spread_over_mean": float((ko.max() - ko.min()) / abs(ko.mean())),
         "discs_per_layer": cnt, "Omega_layer": om_layer,
+        "layer_x_amplitude": x_amp, "layer_x_phase": x_phase,
+        "slab_strain_amplitude": slab_strain,
         "Omega_slab": np.array([om_layer[1:-1][slab_of_layer[1:-1] == r].mean()
                                 for r in range(LAYERS // per_slab)]),
         "period_slab_Ko": 0.5 * (d3[:, :, 2] - d2[:, :, 3]),
