@@ -73,7 +73,7 @@ def stress_cost(nx, steps=2000):
 
 
 def drive_amplitude(dyn, lay, walls, per_slab, nsamp=50):
-    """Run one period sampling the mean x of every layer ``nsamp`` times: the amplitude of
+    """Run one period sampling the mean x displacement of every layer ``nsamp`` times: the amplitude of
     its oscillation at the drive frequency (first Fourier coefficient, complex), and the
     local shear strain amplitude |d x / d y| of every slab (top minus bottom layer of the
     slab, walls included in the layer means)."""
@@ -83,9 +83,13 @@ def drive_amplitude(dyn, lay, walls, per_slab, nsamp=50):
     nl = lay.max() + 1
     cnt = np.bincount(lay)
     x, ys, ts = [], None, []
+    lx = a.cell.array[0, 0]
+    x0 = a.positions[:, 0].copy()
     for _ in range(nsamp):
         dyn.run(nsp // nsamp)
-        x.append(np.bincount(lay, a.positions[:, 0], nl) / cnt)
+        dx = a.positions[:, 0] - x0
+        dx -= lx * np.rint(dx / lx)                       # unwrap across the x boundary
+        x.append(np.bincount(lay, dx, nl) / cnt)
         ts.append(dyn.time)
         ys = np.bincount(lay, a.positions[:, 1], nl) / cnt
     x = np.array(x)
@@ -224,6 +228,8 @@ def plot(path, out):
                    label="Ko")
         a.errorbar(ys, r["slab_G"], r["slab_G_err"], fmt="s--", color="C2", capsize=3,
                    label="G")
+        a.plot(ys, 0.4 * np.asarray(r["slab_G"]), ":", color="k", lw=0.8,
+               label="mu (1 - eps) G")
         a.axhline(0, color="k", lw=0.5)
         a.set_ylim(min(0, min(r["slab_Ko"]) - 0.05), 0.55)
         a.set_xlabel("y / L_y")
