@@ -7,8 +7,8 @@ phi = 0.92, the default contact law) whose bottom and top layers are the walls o
 and per 10-layer slab (the SM's coarse-graining), averaged over whole periods after an
 equilibration; the two halves of the average are compared (steady state?).  The wall time
 per period and the cost per particle-step are recorded next to a SLLOD run of the same
-lattice (side by side), for docs/performance.md.  The odd modulus per slab needs
-``ElasticTensor`` with regions (issue 9): not measured here (docs/validation.md).
+lattice (side by side), for docs/performance.md.  The odd modulus and G per slab (the
+other half of Fig. 3f) are measured by ``examples/fig3f_boundary_ko.py``.
 The JSON is rewritten after every case, so an interrupted run keeps the finished ones.
 ~6 min on one core at nx = 10:
 
