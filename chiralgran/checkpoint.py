@@ -7,18 +7,20 @@ the dynamics parameters (dt, scheme, step count, overlap limit), the ``atoms`` c
 pbc, the library version and a format version.  Resuming continues bit for bit.
 
 File format: an uncompressed ``.npz`` (zip) archive with a JSON member ``meta`` and one
-member ``state.<key>`` per engine-state entry.  Files are written atomically (temporary
-file in the same folder, flush, fsync, ``os.replace``), so a crash while writing never
-damages the previous checkpoint at that path.  Zip CRCs detect truncation and corruption.
+member ``state.<key>`` per engine-state entry.  Files are written atomically
+(:func:`chiralgran.runfiles.atomic_output`: temporary file in the same folder, fsync,
+``os.replace``), so a crash while writing never damages the previous checkpoint at that
+path.  Zip CRCs detect truncation and corruption.
 """
 from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 
 import numpy as np
+
+from .runfiles import atomic_output
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "Checkpointer", "save_checkpoint",
            "load_checkpoint", "load_dynamics", "drive_to_dict", "drive_from_dict"]
@@ -93,8 +95,24 @@ def _loads_from_list(items):
     return [PointLoad(it["indices"], it["force"], it["torque"]) for it in items]
 
 
+# ---------------------------------------------------------------------- engine access
+# needs-engine-api: the only two places of this module that touch ``dyn.engine`` (the
+# state and the three settings a checkpoint must restore); port to the engine's typed
+# get_state()/set_state() interface.
+def _engine_state(dyn):
+    """``(state dict, {"dt", "max_overlap", "time"})`` of the engine of ``dyn``."""
+    eng = dyn.engine
+    return eng.get_state(), {"dt": float(eng.dt), "max_overlap": float(eng.overlap_limit),
+                             "time": float(eng.t)}
+
+
+def _set_engine_state(dyn, state):
+    """Load a checkpointed engine state into ``dyn`` (its atoms are pulled after)."""
+    dyn.engine.set_state(state)
+
+
 # ---------------------------------------------------------------------- writing
-def _meta(dyn, extra):
+def _meta(dyn, eng, extra):
     from . import __version__
     a = dyn.atoms
     return {
@@ -106,37 +124,13 @@ def _meta(dyn, extra):
         "nthreads": int(dyn.calc.nthreads),
         "drive": drive_to_dict(dyn.drive),
         "loads": _loads_to_list(dyn.loads),
-        "dynamics": {"dt": float(dyn.engine.dt), "scheme": dyn.scheme,
-                     "nsteps": int(dyn.nsteps), "max_overlap": float(dyn.engine.overlap_limit),
-                     "time": float(dyn.engine.t)},
+        "dynamics": {"dt": eng["dt"], "scheme": dyn.scheme, "nsteps": int(dyn.nsteps),
+                     "max_overlap": eng["max_overlap"], "time": eng["time"]},
         "atoms": {"cell": a.cell.array.tolist(), "pbc": [bool(p) for p in a.pbc],
                   "numbers": np.asarray(a.numbers).tolist()
                   if np.any(a.numbers) else 0},
         "extra": extra or {},
     }
-
-
-def _fsync_dir(folder):
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def _file_mode(path):
-    """Permissions for the new file: those of the file it replaces, else 0o666 & ~umask."""
-    try:
-        return os.stat(path).st_mode & 0o777
-    except OSError:
-        mask = os.umask(0)
-        os.umask(mask)
-        return 0o666 & ~mask
 
 
 def save_checkpoint(path, dyn, extra=None):
@@ -145,34 +139,19 @@ def save_checkpoint(path, dyn, extra=None):
     ``extra`` is a JSON-able dict stored with the checkpoint (the CLI keeps its output
     settings there so that ``chiralgran resume`` continues writing the same files).
     """
-    state = dyn.engine.get_state()
+    state, eng = _engine_state(dyn)
     bad = [k for k, v in state.items()
            if isinstance(v, np.ndarray) and v.dtype.kind == "f" and not np.all(np.isfinite(v))]
     if bad:
         from .dynamics import SimulationError
         raise SimulationError(f"step {dyn.nsteps}: refusing to checkpoint a non-finite state "
                               f"({', '.join(bad)}); the previous checkpoint is kept")
-    meta = _meta(dyn, extra)
+    meta = _meta(dyn, eng, extra)
     arrays = {f"state.{k}": np.asarray(v) for k, v in state.items()}
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".",
-                               suffix=".tmp")
-    try:
-        os.chmod(tmp, _file_mode(path))
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    _fsync_dir(folder)
+    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
     return path
 
 
@@ -192,6 +171,19 @@ def _check_version(meta, path):
             f"version that wrote it, or restart the run from its scene file")
 
 
+def _file_kind(head):
+    """What a file that is not a zip archive looks like, from its first bytes."""
+    if head.startswith(b"\x89HDF"):
+        return "an HDF5 file, e.g. a trajectory"
+    if head.startswith(b"\x93NUM"):
+        return "a .npy array"
+    try:
+        head.decode("utf-8")
+        return "a text file"
+    except UnicodeDecodeError:
+        return "not a zip archive"
+
+
 def load_checkpoint(path):
     """Read a checkpoint: returns ``(meta, state)``.
 
@@ -201,6 +193,15 @@ def load_checkpoint(path):
     path = os.fspath(path)
     if not os.path.exists(path):
         raise CheckpointError(f"checkpoint {path} does not exist")
+    if os.path.isdir(path):
+        raise CheckpointError(f"{path} is a folder, not a checkpoint")
+    with open(path, "rb") as fh:
+        head = fh.read(4)
+    if head and not head.startswith(b"PK"):
+        what = _file_kind(head)
+        raise CheckpointError(f"{path} is not a chiralgran checkpoint ({what}); give the "
+                              "run's .ckpt file, written by `chiralgran run` or "
+                              "dyn.checkpoint(...)")
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
@@ -262,7 +263,7 @@ def load_dynamics(path, cls=None, nthreads=None, **kwargs):
         opts["initial_overlap"] = None      # the state was accepted when it was written
     opts.update(kwargs)
     dyn = cls(atoms, dm["dt"], **opts)
-    dyn.engine.set_state(st)
+    _set_engine_state(dyn, st)
     dyn.nsteps = int(dm["nsteps"])
     dyn._pull()
     dyn.checkpoint_meta = meta

@@ -44,7 +44,7 @@ def _scene_args(p, defaults=DEFAULT_SCENE):
     g.add_argument("--equilibrate", type=int, default=d["equilibrate"],
                    help="periods driven before measuring (default %(default)s)")
     g.add_argument("--threads", type=int, default=None, help="OpenMP threads")
-    g.add_argument("--quiet", action="store_true", help="no progress bar, less output")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress bar, less output")
 
 
 def _scene(args, eps):
@@ -86,7 +86,9 @@ def _add_moduli(sub):
     o.add_argument("--json", action="store_true", help="print the JSON to stdout")
     o.add_argument("--out", default="moduli_out", help="output directory")
     o.add_argument("--no-figure", action="store_true", help="do not write the PNG")
-    p.set_defaults(func=cmd_moduli)
+    o.add_argument("--overwrite", action="store_true",
+                   help="replace moduli.json / stress_strain.png in --out (default: refuse)")
+    p.set_defaults(func=cli_data._guard(cmd_moduli))
 
 
 def _measure(args, eps):
@@ -99,8 +101,18 @@ def _measure(args, eps):
     return et.compute(_scene(args, eps))
 
 
+def _moduli_outputs(args):
+    js = os.path.join(args.out, "moduli.json")
+    png = None if args.no_figure else os.path.join(args.out, "stress_strain.png")
+    return js, png
+
+
 def cmd_moduli(args):
     from .results import plot_stress_strain, to_json, write_json
+    from .runfiles import atomic_output, check_outputs
+    js, png = _moduli_outputs(args)
+    check_outputs({"--out/moduli.json": js, "--out/stress_strain.png": png},
+                  args.overwrite)                  # before the measurement, not after
     t0 = time.perf_counter()
     caught = []
     with warnings.catch_warnings(record=True) as w:
@@ -115,16 +127,19 @@ def cmd_moduli(args):
     data["warnings"] = [str(x.message) for x in caught]
     data["total_wall_time"] = time.perf_counter() - t0
     os.makedirs(args.out, exist_ok=True)
-    jpath = write_json(data, os.path.join(args.out, "moduli.json"))
+    with atomic_output(js) as tmp:
+        write_json(data, tmp)
+    jpath = js
     fig = None
-    if not args.no_figure and 3 in chiral.modes:
+    if png and 3 in chiral.modes:
         res, lab = [chiral], [f"chiral eps={args.eps:g}"]
         if passive is not None:
             res.append(passive)
             lab.append(f"passive eps={args.passive_eps:g}")
-        fig = plot_stress_strain(res, lab, os.path.join(args.out, "stress_strain.png"),
-                                 title=f"{chiral.n_particles} discs, phi={args.phi:g}, "
-                                 f"kt={args.kt:g}, gamma_d={args.amplitude:g}")
+        with atomic_output(png) as tmp:
+            plot_stress_strain(res, lab, tmp, title=f"{chiral.n_particles} discs, "
+                               f"phi={args.phi:g}, kt={args.kt:g}, gamma_d={args.amplitude:g}")
+        fig = png
     if args.json:
         print(to_json(data))
         return 0
@@ -151,7 +166,7 @@ def _add_demo(sub):
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     _scene_args(p, dict(DEFAULT_SCENE, nx=16, ny=16))
     p.add_argument("--average", type=int, default=100, help="periods measured")
-    p.set_defaults(func=cmd_demo)
+    p.set_defaults(func=cli_data._guard(cmd_demo))
 
 
 def cmd_demo(args):

@@ -43,7 +43,8 @@ from ase.calculators.singlepoint import SinglePointCalculator
 
 from .defaults import disc_inertia
 
-__all__ = ["H5MDWriter", "H5MDReader", "read_h5md", "is_h5md", "standard_observables"]
+__all__ = ["H5MDWriter", "H5MDReader", "read_h5md", "is_h5md", "standard_observables",
+           "run_parameters"]
 
 _PER_FRAME = {  # element: (tail shape from N, source)
     "position": 2, "velocity": 2, "force": 2, "angle": 1, "angular_velocity": 1, "torque": 1,
@@ -63,16 +64,40 @@ def _open_read(path):
 
 def _recover(path):
     """Rewrite a file left open-for-write by a killed writer into a clean copy
-    (written next to it, fsynced, renamed over it): what was written is kept."""
+    (written next to it, fsynced, renamed over it): what was written is kept.
+
+    The whole tree is copied in one ``H5Ocopy``, which keeps the hard links of the shared
+    step/time datasets (copying group by group would make separate copies of them)."""
+    from .runfiles import fsync_dir
     tmp = f"{path}.recover.tmp"
     with _open_read(path) as src, h5py.File(tmp, "w", libver="latest") as dst:
+        src.copy(src["/"], dst, name="_root")
         for key, val in src.attrs.items():
             dst.attrs[key] = val
-        for name in src:
-            src.copy(src[name], dst, name=name)
+        for name in list(dst["_root"]):
+            dst.move(f"_root/{name}", name)
+        del dst["_root"]
     with open(tmp, "rb+") as fh:
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+    fsync_dir(os.path.dirname(os.path.abspath(path)))
+
+
+def _relink_clock(f, step, time):
+    """Make every ``step``/``time`` dataset the shared one again (files recovered by
+    chiralgran <= 0.1.0 had separate copies that stopped growing)."""
+    groups = [f["particles/all"][k] for k in f["particles/all"]
+              if isinstance(f["particles/all"][k], h5py.Group)]
+    groups.append(f["particles/all/box/edges"])
+    if "observables" in f:
+        groups += [f["observables"][k] for k in f["observables"]]
+    if "chiralgran/contacts" in f:
+        groups.append(f["chiralgran/contacts"])
+    for g in groups:
+        for name, ds in (("step", step), ("time", time)):
+            if name in g and g[name] != ds:
+                del g[name]
+                g[name] = ds
 
 
 def is_h5md(path):
@@ -84,6 +109,32 @@ def is_h5md(path):
             return "h5md" in f
     except OSError:
         return False
+
+
+# needs-engine-api: the only access of this module to ``dyn.engine`` (the overlap limit is
+# not on the public dynamics API)
+def _overlap_limit(dyn):
+    return float(dyn.engine.overlap_limit)
+
+
+def run_parameters(atoms, dyn=None, n=None):
+    """JSON-able parameters of a run: calculator, drive, point loads, dt, scheme, overlap
+    limit (what a trajectory records in ``parameters/``)."""
+    from . import __version__
+    from .checkpoint import _loads_to_list, calculator_to_dict, drive_to_dict
+    p = {"chiralgran_version": __version__, "n": len(atoms) if n is None else int(n)}
+    calc = getattr(atoms, "calc", None)
+    if calc is not None and hasattr(calc, "parameters"):
+        p["calculator"] = calculator_to_dict(calc)
+    if dyn is not None:
+        try:
+            p["drive"] = drive_to_dict(dyn.drive)
+        except TypeError:
+            p["drive"] = {"type": type(dyn.drive).__name__}
+        p["loads"] = _loads_to_list(dyn.loads)
+        p["dynamics"] = {"dt": float(dyn.dt), "scheme": dyn.scheme,
+                         "max_overlap": _overlap_limit(dyn)}
+    return p
 
 
 def standard_observables(dyn=None):
@@ -157,15 +208,8 @@ class H5MDWriter:
         self._elements = [k for k in _PER_FRAME
                           if (velocities or k != "velocity")
                           and (forces or k not in ("force", "torque"))]
-        self._pair_forces = False
         self._obs_nan = []
         self._frames_per_chunk = max(1, int(frames_per_chunk))
-        if self.contacts and dyn is not None:
-            eng = dyn.engine
-            # fn/ft are only recorded by the force loop when store_pair is set; the
-            # forces already stored (before this writer existed) have none
-            self._pair_forces = bool(eng.store_pair)
-            eng.store_pair = True
         exists = os.path.exists(self.path) and mode == "a"
         # libver="latest" + SWMR: the file on disk stays valid if the run is killed
         # mid-write (HDF5 orders its metadata flushes); all datasets exist before SWMR
@@ -264,22 +308,7 @@ class H5MDWriter:
                                   chunks=(4096,))
 
     def _parameters(self):
-        from . import __version__
-        p = {"chiralgran_version": __version__, "n": self.n}
-        dyn = self.dyn
-        calc = getattr(self.atoms, "calc", None)
-        if calc is not None and hasattr(calc, "parameters"):
-            from .checkpoint import calculator_to_dict
-            p["calculator"] = calculator_to_dict(calc)
-        if dyn is not None:
-            from .checkpoint import drive_to_dict
-            try:
-                p["drive"] = drive_to_dict(dyn.drive)
-            except TypeError:
-                p["drive"] = {"type": type(dyn.drive).__name__}
-            p["dynamics"] = {"dt": float(dyn.dt), "scheme": dyn.scheme,
-                             "max_overlap": float(dyn.engine.overlap_limit)}
-        return p
+        return run_parameters(self.atoms, self.dyn, self.n)
 
     def _open_existing(self):
         f = self.file
@@ -290,6 +319,7 @@ class H5MDWriter:
                              f"atoms has {self.n}; write to a new file")
         self._step = part["position/step"]
         self._time = part["position/time"]
+        _relink_clock(f, self._step, self._time)
         self._elements = [k for k in _PER_FRAME if k in part]
         have = set(f["observables"].keys()) if "observables" in f else set()
         missing = set(self.observables) - have
@@ -382,20 +412,17 @@ class H5MDWriter:
             sel = dict(i=ii, j=ii, s=np.zeros(0), state=np.zeros(0, np.uint8),
                        fn=np.zeros(0), ft=np.zeros(0))
         else:
-            i, j, _, s, st, fn, ft = self.dyn.engine.pairs()
-            m = st != 0
-            if not self._pair_forces:
-                fn = np.full(len(fn), np.nan)
-                ft = np.full(len(ft), np.nan)
-            sel = dict(i=i[m], j=j[m], s=s[m], state=st[m], fn=fn[m], ft=ft[m])
-        self._pair_forces = True
+            # the closed contacts of this frame's state, with their forces: a function of
+            # the state only, so a resumed run writes what the uninterrupted one does
+            c = self.dyn.contacts()
+            sel = dict(i=c.i, j=c.j, s=c.s, state=c.state, fn=c.fn, ft=c.ft)
         start = cont["i"].shape[0]
         cnt = len(sel["i"])
         for name in _CONTACT_FIELDS:
             ds = cont[name]
             ds.resize((start + cnt,))
             if cnt:
-                ds[start:] = sel[name]
+                ds[start:] = np.asarray(sel[name], _CONTACT_FIELDS[name])
         self._append(cont["offset"], start)
         self._append(cont["count"], cnt)
 

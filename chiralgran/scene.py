@@ -31,7 +31,8 @@ SCHEMA = {
               "phase": (float, None), "rate": (float, None), "thickness": (float, None)},
     "run": {"dt": (float, _REQ), "steps": (int, _REQ), "scheme": (str, "verlet"),
             "max_overlap": (float, 1.0), "check_timestep": (bool, True)},
-    "output": {"h5md": (str, None), "interval": (int, 100), "contacts": (bool, False),
+    "output": {"h5md": (str, None), "gsd": (str, None), "interval": (int, 100),
+               "contacts": (bool, False),
                "compression": (str, "gzip"), "checkpoint": (str, None),
                "checkpoint_interval": (int, 1000), "extxyz": (str, None)},
 }
@@ -143,7 +144,7 @@ def parse_scene(data, base_dir="."):
     comp = out["output"]["compression"]
     if comp not in ("gzip", "lzf", "none"):
         raise SceneError(f"scene.output.compression must be 'gzip', 'lzf' or 'none', got {comp!r}")
-    for k in ("h5md", "checkpoint", "extxyz"):
+    for k in ("h5md", "gsd", "checkpoint", "extxyz"):
         if out["output"][k]:
             out["output"][k] = os.path.abspath(os.path.join(base_dir, out["output"][k]))
     return out

@@ -6,8 +6,8 @@ files (GIF through pillow, MP4 through ffmpeg when it is installed).
 
 Colour quantities (:data:`QUANTITIES`): ``spin`` (angular velocity), ``dangle``
 (angle change since the previous frame divided by the time between them, the emergent
-spin of the SM; the first frame falls back to ``spin``), ``angle``, ``force`` (|F|),
-``speed`` (|v|), ``radius``.
+spin of the SM; a frame without a predecessor falls back to ``spin`` and its colour bar
+says so), ``angle``, ``force`` (|F|), ``speed`` (|v|), ``radius``.
 """
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ import os
 
 import numpy as np
 
-__all__ = ["QUANTITIES", "quantity", "render", "save_png", "save_animation", "load_frames"]
+__all__ = ["QUANTITIES", "quantity", "render", "save_png", "save_animation", "load_frames",
+           "open_frames"]
 
 QUANTITIES = {
     "spin": "angular velocity",
@@ -131,37 +132,94 @@ def render(atoms, color="spin", prev=None, ax=None, cmap=None, vmin=None, vmax=N
     if title is None:
         t = atoms.info.get("time")
         title = f"step {atoms.info.get('step', '?')}" + (f", t = {t:.4g}" if t is not None else "")
+        if color == "dangle" and prev is None:
+            title += " (colour: spin; no previous frame)"
     ax.set_title(title)
     if colorbar:
-        ax.figure.colorbar(coll, ax=ax, label=QUANTITIES[color], shrink=0.8)
+        ax.figure.colorbar(coll, ax=ax, label=_colour_label(color, prev), shrink=0.8)
     return ax, coll
 
 
-def load_frames(path, index=slice(None)):
-    """Frames from an H5MD trajectory, an extxyz/other ASE file, or a checkpoint."""
-    from .h5md import is_h5md, read_h5md
+def _ase_frames(path):
+    from ase.io import read
+    from ase.io.formats import UnknownFileTypeError
+    try:
+        return read(path, ":")
+    except (UnknownFileTypeError, StopIteration, UnicodeDecodeError, ValueError,
+            KeyError, IndexError) as exc:
+        raise ValueError(f"{path} is not a file chiralgran can draw ({type(exc).__name__}: "
+                         f"{exc}); give an H5MD trajectory (.h5), a GSD file (.gsd), an "
+                         "extended XYZ file or a checkpoint (.ckpt)") from None
+
+
+def _is_checkpoint(path):
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(2) == b"PK"
+    except OSError:
+        return False
+
+
+def open_frames(path):
+    """The frames of a file as a sequence (``len``, ``[k]``), in a context manager.
+
+    H5MD trajectories and GSD files are read lazily, one frame per ``[k]``, so drawing
+    one frame of a long run reads that frame only; a checkpoint is one frame; other files
+    are read by ASE (extxyz, ...).
+    """
+    import contextlib
+    from .h5md import H5MDReader, is_h5md
     path = os.fspath(path)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{path} does not exist")
     if is_h5md(path):
-        return read_h5md(path, index)
-    if path.endswith((".ckpt", ".npz")):
+        return H5MDReader(path)
+    from .gsd import GSDReader, is_gsd
+    if is_gsd(path):
+        return GSDReader(path)
+    if _is_checkpoint(path):
         from .checkpoint import load_dynamics
         dyn = load_dynamics(path)
         dyn.atoms.info.update(step=dyn.nsteps, time=dyn.get_time())
-        frames = [dyn.atoms]
-        return frames[index] if isinstance(index, slice) else frames[int(index)]
-    from ase.io import read
-    return read(path, index)
+        return contextlib.nullcontext([dyn.atoms])
+    return contextlib.nullcontext(_ase_frames(path))
+
+
+def load_frames(path, index=slice(None)):
+    """Frames from an H5MD trajectory, a GSD file, an extxyz/other ASE file, or a
+    checkpoint: one ``Atoms`` for an int ``index``, a list for a slice (default all)."""
+    with open_frames(path) as frames:
+        if isinstance(index, slice):
+            return [frames[k] for k in range(len(frames))[index]]
+        n = len(frames)
+        k = int(index)
+        if not -n <= k < n:
+            raise IndexError(f"frame {index} out of range: {path} has {n} frames")
+        return frames[k]
+
+
+def _colour_label(color, prev):
+    if color == "dangle" and prev is None:
+        return "angular velocity (first frame: no previous frame for the angle change)"
+    return QUANTITIES[color]
 
 
 def save_png(frames, out, frame=-1, color="spin", dpi=150, **kw):
-    """Render ``frames[frame]`` (with its predecessor for ``dangle``) to ``out``."""
+    """Render ``frames[frame]`` (with its predecessor for ``dangle``) to ``out``.
+
+    ``frames`` is any sequence (a list, an :class:`~chiralgran.h5md.H5MDReader`): only the
+    frame drawn and, for ``dangle``, the one before it are read.
+    """
     import matplotlib
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    frames = list(frames)
-    k = range(len(frames))[frame]
+    n = len(frames)
+    if not -n <= int(frame) < n:
+        raise IndexError(f"frame {frame} out of range: there are {n} frames")
+    k = range(n)[frame]
+    prev = frames[k - 1] if (k > 0 and color == "dangle") else None
     fig, ax = plt.subplots(figsize=(6, 6))
-    render(frames[k], color=color, prev=frames[k - 1] if k > 0 else None, ax=ax, **kw)
+    render(frames[k], color=color, prev=prev, ax=ax, **kw)
     fig.savefig(out, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return out
@@ -182,8 +240,29 @@ def _ffmpeg_rc():
         return None
 
 
-def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
-    """Animate ``frames`` to ``out``: ``.gif`` (pillow) or ``.mp4`` (ffmpeg)."""
+def _animation_writer(out, fps):
+    """(matplotlib writer, rc settings) for ``out``; refuses what cannot be written."""
+    from matplotlib import animation
+    low = os.fspath(out).lower()
+    if low.endswith(".mp4"):
+        rc = _ffmpeg_rc()                      # applied to this call only
+        if rc is None:
+            raise RuntimeError("writing MP4 needs ffmpeg: pip install 'chiralgran[video]' "
+                               "(imageio-ffmpeg), or put ffmpeg on the PATH (apt install "
+                               "ffmpeg); or write a .gif instead")
+        return animation.FFMpegWriter(fps=fps), rc
+    if low.endswith(".gif"):
+        return animation.PillowWriter(fps=fps), {}
+    raise ValueError(f"animation file must end in .gif or .mp4, got {os.fspath(out)!r}")
+
+
+def save_animation(frames, out, color="spin", fps=10, dpi=100, before=None, progress=False,
+                   **kw):
+    """Animate ``frames`` to ``out``: ``.gif`` (pillow) or ``.mp4`` (ffmpeg).
+
+    ``before``: the frame preceding ``frames[0]`` (for ``dangle`` of the first frame);
+    ``progress``: show a tqdm bar of the frames encoded.
+    """
     import matplotlib
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
@@ -192,21 +271,10 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
     if not frames:
         raise ValueError("no frames to animate")
     out = os.fspath(out)
-    rc = {}
-    if out.lower().endswith(".mp4"):
-        rc = _ffmpeg_rc()                      # applied to this call only
-        if rc is None:
-            raise RuntimeError("writing MP4 needs ffmpeg: pip install 'chiralgran[video]' "
-                               "(imageio-ffmpeg), or put ffmpeg on the PATH (apt install "
-                               "ffmpeg); or write a .gif instead")
-        writer = animation.FFMpegWriter(fps=fps)
-    elif out.lower().endswith(".gif"):
-        writer = animation.PillowWriter(fps=fps)
-    else:
-        raise ValueError(f"animation file must end in .gif or .mp4, got {out!r}")
+    writer, rc = _animation_writer(out, fps)
+    prevs = [before] + frames[:-1]
     # fixed colour limits over the whole animation
-    vals = np.concatenate([quantity(f, color, frames[i - 1] if i else None)
-                           for i, f in enumerate(frames)])
+    vals = np.concatenate([quantity(f, color, p) for f, p in zip(frames, prevs)])
     if color in _DIVERGING:
         m = float(np.max(np.abs(vals))) or 1.0
         kw.setdefault("vmin", -m)
@@ -218,16 +286,26 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
     cmap = kw.pop("cmap", None) or ("coolwarm" if color in _DIVERGING else "viridis")
     sm = plt.cm.ScalarMappable(norm=matplotlib.colors.Normalize(kw["vmin"], kw["vmax"]),
                                cmap=cmap)
-    fig.colorbar(sm, ax=ax, label=QUANTITIES[color], shrink=0.8)
+    # the frames without a predecessor say so in their title (render)
+    fig.colorbar(sm, ax=ax, label=_colour_label(color, prevs[-1]), shrink=0.8)
 
     def draw(i):
         ax.clear()
-        render(frames[i], color=color, prev=frames[i - 1] if i else None, ax=ax,
-               colorbar=False, cmap=cmap, **kw)
+        render(frames[i], color=color, prev=prevs[i], ax=ax, colorbar=False, cmap=cmap, **kw)
         return ax.collections
 
+    from tqdm import tqdm
+    bar = tqdm(total=len(frames), unit="frame", desc=os.path.basename(out),
+               disable=not progress, dynamic_ncols=True)
+
+    def tick(i, n):
+        bar.update(i + 1 - bar.n)
+
     anim = animation.FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    with matplotlib.rc_context(rc):
-        anim.save(out, writer=writer, dpi=dpi)
-    plt.close(fig)
+    try:
+        with matplotlib.rc_context(rc):
+            anim.save(out, writer=writer, dpi=dpi, progress_callback=tick)
+    finally:
+        bar.close()
+        plt.close(fig)
     return out

@@ -14,8 +14,9 @@ import pytest
 
 import chiralgran as cg
 from chiralgran.checkpoint import (FORMAT_VERSION, Checkpointer, CheckpointError,
-                                   load_checkpoint)
+                                   _engine_state, load_checkpoint)
 from chiralgran.h5md import H5MDReader, H5MDWriter
+from h5compare import assert_same_h5
 
 BUILD = textwrap.dedent("""
     import numpy as np
@@ -65,7 +66,7 @@ ENV = dict(os.environ, CHIRALGRAN_NUM_THREADS="1", OMP_NUM_THREADS="1")
 
 
 def _state_equal(a, b):
-    sa, sb = a.engine.get_state(), b.engine.get_state()
+    sa, sb = _engine_state(a)[0], _engine_state(b)[0]
     assert sa.keys() == sb.keys()
     for k in sa:
         if isinstance(sa[k], np.ndarray):
@@ -99,19 +100,12 @@ def _resume_and_compare(tmp_path, kind, ckpt, h5, total, killed_at):
     ref.run(total)
     wref.close()
     _state_equal(dyn, ref)
-    ii, jj, _, s, st, _, _ = dyn.engine.pairs()
-    assert np.count_nonzero(st) > 0 and np.any(s != 0)      # history was exercised
-    # the appended trajectory equals the uninterrupted one frame by frame
-    with H5MDReader(h5) as a, H5MDReader(tmp_path / "ref.h5") as b:
-        assert np.array_equal(a.steps, b.steps)
-        for name in ("position", "velocity", "angle", "angular_velocity", "box/edges"):
-            va = a.file[f"particles/all/{name}/value"][:]
-            vb = b.file[f"particles/all/{name}/value"][:]
-            assert np.array_equal(va, vb), name
-        for k in (0, len(a) // 2, len(a) - 1):
-            ca, cb = a.contacts(k), b.contacts(k)
-            for f in ("i", "j", "s", "state"):
-                assert np.array_equal(ca[f], cb[f]), f
+    c = dyn.contacts()
+    assert len(c.i) > 0 and np.any(c.s != 0)                # history was exercised
+    # the appended trajectory equals the uninterrupted one: every dataset, frame by frame
+    # (positions ... contact forces, observables and their step/time, still hard links)
+    names = assert_same_h5(h5, tmp_path / "ref.h5")
+    assert "chiralgran/contacts/fn" in names and "observables/strain/step" in names
 
 
 KINDS = ["oscillatory", "steady", "boundary"]
@@ -122,7 +116,9 @@ TOTAL, EVERY = 700, 37
 def killed_runs(tmp_path_factory):
     """One child per drive, run in parallel, each SIGKILLing itself at a random step."""
     runs, procs = {}, {}
-    rng = random.Random()
+    seed = random.SystemRandom().randrange(2**32)
+    print(f"killed_runs: kill steps drawn with random.Random({seed})")   # to reproduce
+    rng = random.Random(seed)
     for kind in KINDS:
         d = tmp_path_factory.mktemp(kind)
         kill_at = rng.randint(EVERY + 1, TOTAL - 2)
@@ -268,7 +264,7 @@ def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path)
         path = save_checkpoint(tmp_path / f"{frame}.ckpt", dyn)
         back = load_dynamics(path)
         assert back.calc.parameters["rotational_drag"] == frame
-        assert bool(back.engine.rdrag_flow) == (frame == "flow")
+        assert bool(_engine_state(back)[0]["rdrag_flow"]) == (frame == "flow")
         dyn.run(30)
         back.run(30)
         _state_equal(dyn, back)
@@ -285,8 +281,10 @@ def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path)
     with open(old, "wb") as fh:
         np.savez(fh, **data)
     back = load_dynamics(old)
-    assert back.calc.parameters["rotational_drag"] == "lab" and not back.engine.rdrag_flow
+    assert back.calc.parameters["rotational_drag"] == "lab"
+    assert not _engine_state(back)[0]["rdrag_flow"]
     ref = load_dynamics(tmp_path / "lab.ckpt")
     back.run(30)
     ref.run(30)
-    assert np.array_equal(back.engine.omega, ref.engine.omega)
+    assert np.array_equal(back.atoms.arrays["angular_velocities"],
+                          ref.atoms.arrays["angular_velocities"])

@@ -71,11 +71,24 @@ def test_h5md_layout_and_roundtrip(tmp_path):
     assert [a.info["step"] for a in read_h5md(path, "::5")] == [0, 100, 200]
     with H5MDReader(path) as r:
         c = r.contacts(-1)
-        i, j, _, s, st, fn, ft = dyn.engine.pairs()
-        m = st != 0
-        assert np.array_equal(c["i"], i[m]) and np.array_equal(c["s"], s[m])
-        assert np.array_equal(c["fn"], fn[m]) and np.all(np.abs(c["fn"]) > 0)
-        assert np.all(np.isnan(r.contacts(0)["fn"]))     # no pair forces before the writer
+        ref = dyn.contacts()                # the closed contacts of the last state
+        for name in ("i", "j", "s", "state", "fn", "ft"):
+            assert np.array_equal(c[name], getattr(ref, name)), name
+        assert len(c["i"]) > 0 and np.all(np.abs(c["fn"]) > 0)
+        # every frame has its forces, the first included (they are the state's)
+        assert all(np.all(np.isfinite(r.contacts(k)["fn"])) for k in range(len(r)))
+        # two code paths: at frame 0 the particle forces (calculator, full-step velocities,
+        # no substrate drag) are the sums of the stored pair forces fn n + ft t on i, -on j
+        c0, f0 = r.contacts(0), frames[0]
+        cell = cg.Cell(f0.cell.array[:2, :2], (True, True))
+        rij = cell.minimum_image(f0.positions[c0["i"], :2] - f0.positions[c0["j"], :2])
+        n = rij / np.linalg.norm(rij, axis=1)[:, None]
+        fij = c0["fn"][:, None] * n + c0["ft"][:, None] * np.column_stack([-n[:, 1], n[:, 0]])
+        total = np.zeros((len(f0), 2))
+        np.add.at(total, c0["i"], fij)
+        np.add.at(total, c0["j"], -fij)
+        assert len(c0["i"]) > 0
+        assert np.allclose(total, f0.get_forces()[:, :2], rtol=0, atol=1e-12)
 
 
 def test_h5md_append_and_resume_truncation(tmp_path):
@@ -98,6 +111,36 @@ def test_h5md_append_and_resume_truncation(tmp_path):
         assert list(r.steps) == [0, 10, 20, 30, 40, 50]
     with pytest.raises(ValueError, match="holds 36 particles"):
         H5MDWriter(path, cg.build.triangular_lattice(4, 4, 0.9), mode="a")
+
+
+def test_h5md_append_repairs_a_file_with_separate_clocks(tmp_path):
+    """chiralgran <= 0.1.0 recovered a killed writer's file group by group, which gave the
+    observables and contacts their own copies of step/time that then stopped growing: an
+    appending writer makes them the shared datasets again, and the reader's steps match."""
+    from h5compare import assert_shared_clock
+    dyn = make()
+    path = tmp_path / "run.h5"
+    w = H5MDWriter(path, dyn.atoms, dyn=dyn, contacts=True)
+    dyn.attach(w, interval=10)
+    dyn.run(30)
+    w.close()
+    dyn.observers.clear()
+    with h5py.File(path, "a") as f:                  # what the old recovery produced
+        for g in ("observables/strain", "chiralgran/contacts", "particles/all/angle"):
+            for name in ("step", "time"):
+                data = f[g][name][()]
+                del f[g][name]
+                f[g].create_dataset(name, data=data, maxshape=(None,), chunks=(1024,))
+    with pytest.raises(AssertionError, match="is not the shared"):
+        assert_shared_clock(path)
+    w = H5MDWriter(path, dyn.atoms, dyn=dyn, mode="a", contacts=True)
+    dyn.attach(w, interval=10)
+    dyn.run(20)
+    w.close()
+    assert len(assert_shared_clock(path)) == 2 * (6 + 1 + 4 + 1)
+    with H5MDReader(path) as r:
+        steps, _, value = r.observable("strain")
+        assert list(steps) == list(r.steps) == [0, 10, 20, 30, 40, 50] and len(value) == 6
 
 
 def test_h5md_frames_survive_sigkill(tmp_path):
@@ -134,15 +177,62 @@ def test_extxyz_roundtrip(tmp_path):
     back = ase.io.read(tmp_path / "a.extxyz", ":")
     assert len(back) == 2
     b = back[-1]
-    for key in ("radii", "angles", "angular_velocities"):
-        assert np.allclose(b.arrays[key], dyn.atoms.arrays[key], rtol=0, atol=1e-7), key
+    # full precision: every double comes back bit for bit
+    for key in ("radii", "angles", "angular_velocities", "torques"):
+        assert np.array_equal(b.arrays[key], dyn.atoms.arrays.get(key, dyn.atoms.calc.results.get(key))), key
     assert np.array_equal(b.arrays["Radius"], dyn.atoms.arrays["radii"])
-    assert np.allclose(b.arrays["Spin"], dyn.atoms.arrays["angular_velocities"], atol=1e-7)
-    assert np.allclose(b.positions, dyn.atoms.positions, atol=1e-7)
-    assert np.allclose(b.get_forces(), dyn.atoms.get_forces(), atol=1e-7)
-    assert np.allclose(b.cell.array, dyn.atoms.cell.array, atol=1e-7)
+    assert np.array_equal(b.arrays["Spin"], dyn.atoms.arrays["angular_velocities"])
+    assert np.array_equal(b.positions, dyn.atoms.positions)
+    assert np.array_equal(b.get_momenta(), dyn.atoms.get_momenta())
+    assert np.array_equal(b.get_forces(), dyn.atoms.get_forces())
+    assert np.array_equal(b.cell.array, dyn.atoms.cell.array)
     assert list(b.pbc) == [True, True, False]
+    # tiny and huge values are kept (8 decimals made a force of 3e-15 zero)
+    tiny = dyn.atoms.copy()
+    tiny.arrays["angular_velocities"][:3] = [3e-15, -1.2345678901234567e-300, 1e300]
+    write_extxyz(tmp_path / "t.extxyz", tiny)
+    assert np.array_equal(ase.io.read(tmp_path / "t.extxyz").arrays["angular_velocities"],
+                          tiny.arrays["angular_velocities"])
     assert "Radius" in open(tmp_path / "a.extxyz").readlines()[1]
+
+
+def test_extxyz_export_is_atomic(tmp_path, monkeypatch):
+    """While an export is being written the target keeps its previous content (a reader
+    never sees a partial frame), and a failed export leaves it and no temporary behind."""
+    import builtins
+    dyn = make()
+    frames = [dyn.atoms.copy() for _ in range(3)]
+    path = tmp_path / "run.extxyz"
+    path.write_text("previous export\n")
+    seen = []
+    real_open = builtins.open
+
+    def spying_open(file, mode="r", *a, **kw):
+        fh = real_open(file, mode, *a, **kw)
+        if "w" in mode and os.fspath(file) != os.fspath(path):
+            seen.append(path.read_text())          # what a reader sees during the write
+        return fh
+    monkeypatch.setattr(builtins, "open", spying_open)
+    write_extxyz(path, frames)
+    monkeypatch.undo()
+    assert seen and all(t == "previous export\n" for t in seen)
+    assert len(__import__("ase.io").io.read(path, ":")) == 3
+    good = path.read_bytes()
+
+    import ase.io.extxyz
+    real, calls = ase.io.extxyz.output_column_format, []
+
+    def second_frame_fails(*a, **kw):              # Ctrl-C after the first frame
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+    monkeypatch.setattr(ase.io.extxyz, "output_column_format", second_frame_fails)
+    with pytest.raises(KeyboardInterrupt):
+        write_extxyz(path, frames)
+    monkeypatch.undo()
+    assert path.read_bytes() == good
+    assert sorted(os.listdir(tmp_path)) == ["run.extxyz"]
 
 
 # ---------------------------------------------------------------------- viewer
