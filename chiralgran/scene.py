@@ -141,6 +141,7 @@ def parse_scene(data, base_dir="."):
         if out[sec][k] < (0 if k == "steps" else 1):
             raise SceneError(f"scene.{sec}.{k} must be {'>= 0' if k == 'steps' else '>= 1'}, "
                              f"got {out[sec][k]}")
+    _check_ranges(out)
     comp = out["output"]["compression"]
     if comp not in ("gzip", "lzf", "none"):
         raise SceneError(f"scene.output.compression must be 'gzip', 'lzf' or 'none', got {comp!r}")
@@ -148,6 +149,81 @@ def parse_scene(data, base_dir="."):
         if out["output"][k]:
             out["output"][k] = os.path.abspath(os.path.join(base_dir, out["output"][k]))
     return out
+
+
+#: memory a disc needs in a run, bytes: 0.6-1.1 kB measured (engine, atoms, contacts;
+#: docs/data.md), doubled as a margin
+BYTES_PER_DISC = 2000
+#: the engine indexes discs with 32-bit integers
+MAX_DISCS = 2**31 - 1
+#: fewest time steps a drive period may span
+MIN_STEPS_PER_PERIOD = 4
+
+
+def _available_memory():
+    """Bytes of memory available (MemAvailable), or None where it is not known."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _bytes(n):
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000.0
+
+
+def _check_ranges(sc):
+    """Checks a scene needs before anything is built (the library checks the physics)."""
+    lat, drv, run = sc["lattice"], sc["drive"], sc["run"]
+    for k in ("nx", "ny"):
+        if lat[k] < 1:
+            raise SceneError(f"scene.lattice.{k} must be >= 1, got {lat[k]}")
+    if lat["ny"] % 2:
+        raise SceneError(f"scene.lattice.ny must be even (the rows of a periodic triangular "
+                         f"lattice alternate), got {lat['ny']}")
+    n = lat["nx"] * lat["ny"]
+    need = n * BYTES_PER_DISC
+    have = _available_memory()
+    if n > MAX_DISCS or (have is not None and need > have):
+        raise SceneError(
+            f"scene.lattice: nx x ny = {n} discs need about {_bytes(need)} of memory"
+            + (f", this machine has {_bytes(have)} available" if have is not None else "")
+            + (f" (and at most {MAX_DISCS} discs are supported)" if n > MAX_DISCS else "")
+            + "; reduce nx and ny")
+    mo = run["max_overlap"]
+    if not (mo > 0 and mo != float("inf")):
+        raise SceneError(f"scene.run.max_overlap must be > 0 (the largest overlap, as a "
+                         f"fraction of the smaller radius, before a run stops), got {mo!r}")
+    if not (run["dt"] > 0 and run["dt"] != float("inf")):
+        raise SceneError(f"scene.run.dt must be > 0, got {run['dt']!r}")
+    if "amplitude" in drv and drv["amplitude"] < 0:
+        raise SceneError(
+            f"scene.drive.amplitude must be >= 0, got {drv['amplitude']!r}: a negative "
+            "amplitude is the same drive half a period later"
+            + (" (phase + pi)" if "phase" in drv else "")
+            + "; give the amplitude as a magnitude" + (" and shift the phase" if "phase" in drv
+                                                       else ""))
+    if "period" in drv:
+        T = drv["period"]
+        if not T > 0:
+            raise SceneError(f"scene.drive.period must be > 0, got {T!r}")
+        steps = T / run["dt"]
+        if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < MIN_STEPS_PER_PERIOD:
+            raise SceneError(
+                f"scene.drive.period = {T:g} is {steps:.6g} time steps of scene.run.dt = "
+                f"{run['dt']:g}: it must be a whole number of steps, at least "
+                f"{MIN_STEPS_PER_PERIOD} (a drive sampled at a fraction of a step drifts "
+                "against the averages taken over periods)")
 
 
 def _parse_loads(loads):
@@ -185,6 +261,12 @@ def load_scene(path):
         raise SceneError(f"scene file {path} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path} is not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{path} is not a TOML scene file: byte {exc.start} is not UTF-8 "
+                         "text (is it a trajectory or checkpoint? `chiralgran run` takes a "
+                         ".toml scene, `chiralgran resume` a .ckpt)") from None
+    except IsADirectoryError:
+        raise SceneError(f"{path} is a folder, not a scene file") from None
     return parse_scene(data, os.path.dirname(os.path.abspath(path)))
 
 
@@ -193,25 +275,99 @@ def make_drive(d):
     return drive_from_dict(d)
 
 
+#: words of library messages -> the scene key they are about
+_SYNONYMS = {"packing fraction": "phi", "timestep": "dt", "time step": "dt",
+             "chirality": "eps", "radii": "radius", "radius": "radius"}
+
+
+def _key_of(section, msg):
+    """The key of ``section`` a library message is about (first key named in it)."""
+    import re
+    low = msg.lower()
+    hits = []
+    for k in SCHEMA[section] if section in SCHEMA else ():
+        m = re.search(rf"(?<![\w.]){re.escape(k)}(?![\w])", low)
+        if m:
+            hits.append((m.start(), k))
+    for word, k in _SYNONYMS.items():
+        pos = low.find(word)
+        if pos >= 0 and k in SCHEMA.get(section, {}):
+            hits.append((pos, k))
+    return min(hits)[1] if hits else None
+
+
+class _Keyed:
+    """Context manager re-raising a library ValueError as a SceneError naming the scene
+    key (``scene.<section>.<key>: message``) and re-issuing warnings the same way."""
+
+    def __init__(self, section, key=None):
+        self.section, self.key = section, key
+
+    def where(self, msg):
+        key = self.key or _key_of(self.section, msg)
+        return f"scene.{self.section}" + (f".{key}" if key else "")
+
+    def __enter__(self):
+        import warnings
+        self._catch = warnings.catch_warnings(record=True)
+        self._caught = self._catch.__enter__()
+        warnings.simplefilter("always")
+        return self
+
+    def __exit__(self, typ, exc, tb):
+        import warnings
+        self._catch.__exit__(None, None, None)
+        for w in self._caught:
+            warnings.warn(f"{self.where(str(w.message))}: {_as_toml(str(w.message))}",
+                          w.category, stacklevel=3)
+        if typ is not None and issubclass(typ, ValueError) and not isinstance(exc, SceneError):
+            msg = str(exc)
+            raise SceneError(f"{self.where(msg)}: {_as_toml(msg)}") from exc
+        return False
+
+
+def _as_toml(msg):
+    """Library advice in Python terms -> the scene file's terms."""
+    return (msg.replace("pass check_timestep=False", "set `check_timestep = false` in [run]")
+            .replace("check_timestep=False", "check_timestep = false"))
+
+
 def build_scene(scene):
-    """(atoms, dyn) for a validated scene dict."""
+    """(atoms, dyn) for a validated scene dict.  Errors of the library (model parameters,
+    drive, time step, initial overlaps) are :class:`SceneError` naming the scene key;
+    its warnings (e.g. :class:`~chiralgran.TimestepWarning`) are re-issued naming it too."""
     from .build import triangular_lattice
     from .calculator import ChiralGranular
     from .dynamics import DrivenDynamics, PointLoad
     lat, mod, run = scene["lattice"], scene["model"], scene["run"]
-    atoms = triangular_lattice(lat["nx"], lat["ny"], lat["phi"], radius=lat["radius"],
-                               density=lat["density"], angle=lat["angle"])
+    with _Keyed("lattice"):
+        atoms = triangular_lattice(lat["nx"], lat["ny"], lat["phi"], radius=lat["radius"],
+                                   density=lat["density"], angle=lat["angle"])
     if scene["drive"]["type"] == "boundary":
         atoms.pbc = (True, False, False)
     params = {k: v for k, v in mod.items() if k != "nthreads"}
-    atoms.calc = ChiralGranular(**params, nthreads=mod["nthreads"])
-    loads = [PointLoad(ld["indices"], force=ld["force"], torque=ld["torque"])
-             for ld in scene.get("loads", [])]
-    for ld in loads:
+    with _Keyed("model"):
+        atoms.calc = ChiralGranular(**params, nthreads=mod["nthreads"])
+    loads = []
+    for n, ld in enumerate(scene.get("loads", [])):
+        with _Keyed(f"loads[{n}]"):
+            loads.append(PointLoad(ld["indices"], force=ld["force"], torque=ld["torque"]))
+    for n, ld in enumerate(loads):
         if ld.indices.max() >= len(atoms) or ld.indices.min() < 0:
-            raise SceneError(f"[[loads]] indices {ld.indices.tolist()} out of range for "
+            raise SceneError(f"scene.loads[{n}].indices {ld.indices.tolist()} out of range for "
                              f"{len(atoms)} discs (0 .. {len(atoms) - 1})")
-    dyn = DrivenDynamics(atoms, run["dt"], drive=make_drive(scene["drive"]), loads=loads,
-                         scheme=run["scheme"], max_overlap=run["max_overlap"],
-                         check_timestep=run["check_timestep"])
+    with _Keyed("drive"):
+        drive = make_drive(scene["drive"])
+    with _Keyed("run"):
+        try:
+            dyn = DrivenDynamics(atoms, run["dt"], drive=drive, loads=loads,
+                                 scheme=run["scheme"], max_overlap=run["max_overlap"],
+                                 check_timestep=run["check_timestep"])
+        except ValueError as exc:
+            msg = str(exc)
+            if "Lees-Edwards" in msg or "BoundaryShear" in msg:
+                raise SceneError(f"scene.drive.type: {msg}") from exc
+            if "overlap" in msg and "initial" in msg.lower():
+                raise SceneError(f"scene.lattice.phi: {msg}") from exc
+            raise
     return atoms, dyn

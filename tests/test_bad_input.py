@@ -1,5 +1,6 @@
 """Bad input raises an exception whose message names the problem and the fix."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -240,3 +241,124 @@ def test_blow_up_keeps_last_good_outputs(tmp_path):
     # the last good checkpoint resumes
     again = cg.DrivenDynamics.from_checkpoint(ck.path)
     assert again.nsteps == ck.last_step
+
+
+# ---------------------------------------------------------------------- scene files, CLI
+GOOD_SCENE = """
+[lattice]
+nx = 6
+ny = 6
+phi = 0.93
+
+[model]
+kt = 10.0
+zeta_n = 0.5
+eps = 0.3
+nthreads = 1
+
+[drive]
+type = "oscillatory"
+amplitude = 0.08
+period = 10.0
+
+[run]
+dt = 0.05
+steps = 100
+max_overlap = 1.0
+
+[output]
+h5md = "run.h5"
+interval = 50
+checkpoint = "run.ckpt"
+"""
+
+
+@pytest.fixture
+def run_folder(tmp_path, capsys):
+    """A folder holding the outputs of a good run (run.h5, run.ckpt)."""
+    from chiralgran import cli
+    (tmp_path / "scene.toml").write_text(GOOD_SCENE)
+    assert cli.main(["run", str(tmp_path / "scene.toml"), "-q"]) == 0
+    capsys.readouterr()
+    return tmp_path
+
+
+def _edit(old, new):
+    assert old in GOOD_SCENE
+    return GOOD_SCENE.replace(old, new)
+
+
+BAD_SCENES = [   # (scene text or bytes, what the one-line message must say)
+    (b"\x89HDF\r\n\x1a\n\x00\xff\xfe garbage", r"scene\.toml is not a TOML scene file: byte \d+ is "
+                                            r"not UTF-8"),
+    (_edit("nx = 6\nny = 6", "nx = 100000\nny = 100000"),
+     r"scene\.lattice: nx x ny = 10000000000 discs need about 20 TB of memory, this "
+     r"machine has .* available .*; reduce nx and ny"),
+    (_edit("nx = 6", "nx = 1e11"), r"scene\.lattice\.nx must be an integer"),
+    (_edit("nx = 6", "nx = 100000000000"), r"scene\.lattice: .* discs need about .*reduce nx"),
+    (_edit("ny = 6", "ny = 5"), r"scene\.lattice\.ny must be even"),
+    (_edit("phi = 0.93", "phi = 1.2"), r"scene\.lattice\.phi: packing fraction must be in"),
+    (_edit("max_overlap = 1.0", "max_overlap = -1"), r"scene\.run\.max_overlap must be > 0"),
+    (_edit("amplitude = 0.08", "amplitude = -0.08"),
+     r"scene\.drive\.amplitude must be >= 0.*phase \+ pi"),
+    (_edit("period = 10.0", "period = 0.125"),
+     r"scene\.drive\.period = 0\.125 is 2\.5 time steps .*whole number of steps"),
+    (_edit("period = 10.0", "period = 0.0"), r"scene\.drive\.period must be > 0"),
+    (_edit("kt = 10.0", "kt = -1.0"), r"scene\.model\.kt: kt must be"),
+    (_edit("eps = 0.3", "eps = 1.5"), r"scene\.model\.eps: chirality eps must satisfy"),
+    (_edit("dt = 0.05", "dt = 2.0"),
+     r"scene\.run\.dt: timestep 2 exceeds .*set `check_timestep = false` in \[run\]"),
+]
+
+
+@pytest.mark.parametrize("text, msg", BAD_SCENES)
+def test_bad_scene_is_refused_before_any_write(run_folder, capsys, text, msg):
+    """Exit 2, one line naming the key and the fix, and (even with --overwrite) the files of
+    the earlier run byte-identical."""
+    from h5compare import snapshot
+
+    from chiralgran import cli
+    scene = run_folder / "scene.toml"
+    (scene.write_bytes if isinstance(text, bytes) else scene.write_text)(text)
+    before = snapshot(run_folder)
+    assert cli.main(["run", str(scene), "--overwrite", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("chiralgran: error: "), err
+    assert re.search(msg, err), err
+    assert "check_timestep=False" not in err and "Traceback" not in err
+    assert snapshot(run_folder) == before
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["resume", "run.h5"], r"run\.h5 is not a chiralgran checkpoint \(an HDF5 file"),
+    (["resume", "scene.toml"], r"scene\.toml is not a chiralgran checkpoint \(a text file\)"),
+    (["view", "scene.toml", "-o", "x.png"], r"scene\.toml is not a file chiralgran can draw"),
+    (["view", "run.h5", "--frame", "99999", "-o", "x.png"],
+     r"--frame 99999 is out of range: run\.h5 has 3 frames \(0 \.\. 2, or -1 for the last\)"),
+    (["view", "run.ckpt", "--color", "dangle", "-o", "x.png"],
+     r"--color dangle is the angle change between frames and run\.ckpt has one frame"),
+    (["view", "run.h5", "--gif", "x.avi"], r"animation file must end in \.gif or \.mp4"),
+    (["view", "run.h5", "--gif", "x.gif", "--frames", "a:b"], r"--frames 'a:b' is not a slice"),
+    (["info", "nothing.h5"], r"nothing\.h5 does not exist"),
+])
+def test_bad_files_and_arguments_give_one_line(run_folder, capsys, monkeypatch, argv, msg):
+    from h5compare import snapshot
+
+    from chiralgran import cli
+    monkeypatch.chdir(run_folder)
+    before = snapshot(run_folder)
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.search(msg, err), err
+    assert "pickle" not in err and "Traceback" not in err
+    assert snapshot(run_folder) == before
+
+
+def test_timestep_warning_is_one_line_naming_the_key(tmp_path, capsys):
+    from chiralgran import cli
+    scene = tmp_path / "scene.toml"
+    scene.write_text(_edit("dt = 0.05", "dt = 0.1"))
+    assert cli.main(["run", str(scene), "--steps", "20", "-q"]) == 0
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"chiralgran: warning: scene\.run\.dt: timestep 0\.1 is above half "
+                        r"the stability estimate [^\n]*\n", err), err
