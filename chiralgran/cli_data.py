@@ -1,4 +1,4 @@
-"""``chiralgran run | resume | info | view``: the data-layer subcommands.
+"""``chiralgran run | resume | info | export | view``: the data-layer subcommands.
 
 Hook into the main CLI with ``cli_data.add_subparsers(subparsers)``; every command is a
 function of the parsed namespace returning an exit code (0 ok, 1 the run blew up, 2 bad
@@ -13,8 +13,8 @@ import sys
 
 import numpy as np
 
-__all__ = ["add_subparsers", "cmd_run", "cmd_resume", "cmd_info", "cmd_view", "main",
-           "ProgressBar"]
+__all__ = ["add_subparsers", "cmd_run", "cmd_resume", "cmd_info", "cmd_view", "cmd_export",
+           "main", "ProgressBar"]
 
 
 class ProgressBar:
@@ -83,12 +83,14 @@ def _attach_outputs(dyn, out, extra, append, quiet, total, stop):
         from .h5md import H5MDWriter
         comp = None if out["compression"] == "none" else out["compression"]
         w = H5MDWriter(out["h5md"], dyn.atoms, dyn=dyn, mode="a" if append else "w",
-                       contacts=out["contacts"], compression=comp)
+                       contacts=out["contacts"], compression=comp,
+                       dimension=out.get("h5md_dimension", 2))
         writers.append(w)
         dyn.attach(w, interval=out["interval"])
     if out.get("gsd"):
         from .gsd import GSDWriter
-        w = GSDWriter(out["gsd"], dyn.atoms, dyn=dyn, mode="a" if append else "w")
+        w = GSDWriter(out["gsd"], dyn.atoms, dyn=dyn, mode="a" if append else "w",
+                      precision=out.get("gsd_precision", "single"))
         writers.append(w)
         dyn.attach(w, interval=out["interval"])
     if out.get("checkpoint"):
@@ -399,6 +401,15 @@ def info_dict(path):
                  "radius": [float(r.radius.min()), float(r.radius.max())],
                  "parameters": r.parameters}
         return d
+    from .gsd import GSDReader, is_gsd
+    if is_gsd(path):
+        with GSDReader(path) as r:
+            steps = r.steps
+            first = r[0] if len(r) else None
+            return {"file": path, "kind": "gsd trajectory", "bytes": size,
+                    "n": len(first) if first is not None else 0, "frames": len(r),
+                    "steps": [int(steps[0]), int(steps[-1])] if len(r) else None,
+                    "pbc": list(r.pbc[:2]), "parameters": r.parameters}
     with open(path, "rb") as fh:
         head = fh.read(4)
     if head.startswith(b"PK"):
@@ -409,7 +420,7 @@ def info_dict(path):
                 "scheme": dm["scheme"], "max_overlap": dm["max_overlap"],
                 "contacts": int(np.count_nonzero(st["pair_state"])),
                 "calculator": meta["calculator"], "drive": meta["drive"],
-                "loads": len(meta["loads"]), "pbc": meta["atoms"]["pbc"],
+                "loads": meta["loads"], "pbc": meta["atoms"]["pbc"],
                 "format_version": ".".join(map(str, meta["format_version"])),
                 "chiralgran_version": meta["chiralgran_version"],
                 "target_steps": (meta.get("extra") or {}).get("target_steps"),
@@ -506,6 +517,22 @@ def cmd_view(args):
     return 0
 
 
+def cmd_export(args):
+    """chiralgran export RUN --to OUT.extxyz|OUT.gsd [--frames a:b:c]"""
+    from .export import export_frames
+    from .runfiles import check_outputs
+    ext = os.path.splitext(args.to)[1].lower()
+    if ext not in (".extxyz", ".xyz", ".gsd"):
+        raise ValueError(f"--to {args.to}: give a file ending in .extxyz, .xyz or .gsd")
+    check_outputs({"--to": args.to}, args.overwrite)
+    if os.path.abspath(args.to) == os.path.abspath(args.file):
+        raise ValueError("--to names the file being exported")
+    sel = _frame_slice(args.frames) if args.frames else slice(None)
+    n = export_frames(args.file, args.to, sel, precision=args.precision)
+    _say(args, f"wrote {n} frames to {args.to}")
+    return 0
+
+
 # ---------------------------------------------------------------------- parser
 def _guard(func):
     def run(args):
@@ -554,8 +581,23 @@ def add_subparsers(subparsers):
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_guard(cmd_info))
 
+    p = subparsers.add_parser("export", help="write frames of a run to extxyz or GSD",
+                              description="Export frames of a trajectory (H5MD, GSD, "
+                              "extxyz) or checkpoint to extended XYZ (ASE, OVITO; full "
+                              "precision) or GSD (HOOMD, OVITO, freud, MDAnalysis); the "
+                              "target's extension picks the format (docs/data.md).")
+    p.add_argument("file", help="H5MD trajectory, GSD, extxyz or checkpoint")
+    p.add_argument("--to", required=True, help="output file: .extxyz, .xyz or .gsd")
+    p.add_argument("--frames", help="frame slice start:stop:step, e.g. ::10 (default all)")
+    p.add_argument("--precision", choices=("single", "double"), default="single",
+                   help="GSD float precision: single is HOOMD's schema every reader opens; "
+                        "double needs gsd >= 5 / OVITO >= 3.15.2 (default %(default)s)")
+    p.add_argument("--overwrite", action="store_true", help="replace --to if it exists")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=_guard(cmd_export))
+
     p = subparsers.add_parser("view", help="render a frame (PNG) or an animation (GIF/MP4)")
-    p.add_argument("file", help="H5MD trajectory, extxyz, or checkpoint")
+    p.add_argument("file", help="H5MD or GSD trajectory, extxyz, or checkpoint")
     p.add_argument("--frame", type=int, default=-1, help="frame for the PNG (default last)")
     p.add_argument("--color", default="spin", choices=list(QUANTITIES),
                    help="per-disc quantity: " + ", ".join(f"{k} ({v})"

@@ -17,7 +17,8 @@ A frame is the HOOMD schema of a 2D system (``configuration/dimensions = 2``)::
     log/chiralgran/<observable> the trajectory's observables (kinetic_energy, ...)
     log/chiralgran/cell_rotation  (1,) angle by which the ASE cell was rotated so that its
                                 first vector lies along x (0 for chiralgran's cells)
-    log/chiralgran/parameters   (frame 0) the JSON parameters of the run, as uint8
+    log/chiralgran/box          (3,) [Lx, Ly, xy] in float64 (configuration/box is float32)
+    chiralgran/parameters       (frame 0, outside log/) the run's parameters, JSON as uint8
 
 HOOMD's box has its first vector along x and its origin at the centre; ASE cells start at 0
 and may point anywhere, so positions are rotated by ``-cell_rotation`` and shifted by half
@@ -56,7 +57,7 @@ def is_gsd(path):
     """True if ``path`` is a GSD file (by its magic number)."""
     try:
         with open(path, "rb") as fh:
-            return fh.read(8) == bytes.fromhex("65DF65DF65DF65DF")
+            return fh.read(8) == bytes.fromhex("DF65DF65DF65DF65")
     except OSError:
         return False
 
@@ -70,8 +71,7 @@ def _rotation(H):
     return np.array([[c, s], [-s, c]]), phi
 
 
-def hoomd_frame(atoms, step=0, time=None, observables=None, precision="single",
-                parameters=None):
+def hoomd_frame(atoms, step=0, time=None, observables=None):
     """The ``gsd.hoomd.Frame`` of one ``Atoms`` (see the module docstring).
 
     Parameters
@@ -83,8 +83,6 @@ def hoomd_frame(atoms, step=0, time=None, observables=None, precision="single",
         Default ``atoms.info.get("time", step)``.
     observables : dict name -> value, optional
         Per-frame scalars or arrays logged under ``log/chiralgran/<name>``.
-    parameters : dict, optional
-        JSON-able run parameters, logged under ``log/chiralgran/parameters``.
     """
     from .defaults import disc_inertia
     hoomd = _gsd_hoomd()
@@ -132,11 +130,14 @@ def hoomd_frame(atoms, step=0, time=None, observables=None, precision="single",
     p.moment_inertia = np.column_stack([z, z, inertia])
     L = inertia * omega
     p.angmom = np.column_stack([-2 * s * L, z, z, 2 * c * L])
-    log = {"particles/chiralgran/angle": theta + phi,
+    log = {"particles/chiralgran/angle": np.asarray(atoms.arrays.get("angles", np.zeros(n)),
+                                                    float).copy(),
            "particles/chiralgran/angular_velocity": omega,
            "chiralgran/time": np.array([float(atoms.info.get("time", step)
                                               if time is None else time)]),
-           "chiralgran/cell_rotation": np.array([phi])}
+           "chiralgran/cell_rotation": np.array([phi]),
+           # configuration/box is float32 in the schema: the exact box, for the reader
+           "chiralgran/box": np.array([Lx, Ly, xy])}
     res = getattr(atoms.calc, "results", {}) if atoms.calc is not None else {}
     tq = res.get("torques", atoms.arrays.get("torques"))
     if tq is not None:
@@ -147,11 +148,18 @@ def hoomd_frame(atoms, step=0, time=None, observables=None, precision="single",
         log["particles/chiralgran/force"] = np.column_stack([fr, np.zeros(n)])
     for name, v in (observables or {}).items():
         log[f"chiralgran/{name}"] = np.atleast_1d(np.asarray(v, float))
-    if parameters is not None:
-        log["chiralgran/parameters"] = np.frombuffer(json.dumps(parameters).encode(),
-                                                     np.uint8).copy()
     f.log = log
     return f
+
+
+def _append(traj, frame, parameters=None):
+    """Append ``frame``; ``parameters`` (JSON-able) go to a chunk of their own,
+    ``chiralgran/parameters`` (uint8 JSON text) outside ``log/``, which HOOMD and OVITO
+    skip."""
+    if parameters is not None:
+        traj.file.write_chunk("chiralgran/parameters",
+                              np.frombuffer(json.dumps(parameters).encode(), np.uint8))
+    traj.append(frame)
 
 
 def _atoms_from_frame(f, pbc):
@@ -161,7 +169,10 @@ def _atoms_from_frame(f, pbc):
     from ase.calculators.singlepoint import SinglePointCalculator
     p, log = f.particles, f.log or {}
     n = int(p.N)
-    Lx, Ly, _, xy = (float(x) for x in f.configuration.box[:4])
+    if "chiralgran/box" in log:
+        Lx, Ly, xy = (float(x) for x in np.asarray(log["chiralgran/box"], float))
+    else:
+        Lx, Ly, _, xy = (float(x) for x in f.configuration.box[:4])
     Hr = np.array([[Lx, 0.0], [xy * Ly, Ly]])
     phi = float(np.asarray(log.get("chiralgran/cell_rotation", [0.0]))[0])
     c, s = np.cos(phi), np.sin(phi)
@@ -196,7 +207,7 @@ def _atoms_from_frame(f, pbc):
         a.info["time"] = float(np.asarray(log["chiralgran/time"])[0])
     for key, v in log.items():
         if key.startswith("chiralgran/") and key.count("/") == 1 and key not in (
-                "chiralgran/time", "chiralgran/cell_rotation", "chiralgran/parameters"):
+                "chiralgran/time", "chiralgran/cell_rotation", "chiralgran/box"):
             v = np.asarray(v, float)
             a.info[key.split("/", 1)[1]] = float(v[0]) if v.size == 1 else v.copy()
     if "particles/chiralgran/force" in log:
@@ -204,6 +215,16 @@ def _atoms_from_frame(f, pbc):
         frc[:, :2] = np.asarray(log["particles/chiralgran/force"], float)[:, :2] @ R
         a.calc = SinglePointCalculator(a, forces=frc)
     return a
+
+
+def _steps(fl):
+    """configuration/step of every frame of a gsd.fl file (HOOMD omits the chunk where
+    it equals the default, 0)."""
+    out = np.zeros(fl.nframes, np.int64)
+    for k in range(fl.nframes):
+        if fl.chunk_exists(k, "configuration/step"):
+            out[k] = int(fl.read_chunk(k, "configuration/step")[0])
+    return out
 
 
 class GSDReader:
@@ -219,8 +240,9 @@ class GSDReader:
             self._traj = hoomd.open(self.path, "r")
         except (RuntimeError, OSError, ValueError) as exc:
             raise ValueError(f"{self.path} is not a readable GSD file ({exc})") from None
-        first = self._traj[0] if len(self._traj) else None
-        par = (first.log or {}).get("chiralgran/parameters") if first is not None else None
+        fl = self._traj.file
+        par = (fl.read_chunk(0, "chiralgran/parameters")
+               if len(self._traj) and fl.chunk_exists(0, "chiralgran/parameters") else None)
         self.parameters = json.loads(bytes(np.asarray(par, np.uint8))) if par is not None \
             else {}
         pb = self.parameters.get("pbc")
@@ -231,7 +253,8 @@ class GSDReader:
 
     @property
     def steps(self):
-        return np.array([int(f.configuration.step) for f in self._traj], np.int64)
+        """Step of every frame (read from the step chunks only)."""
+        return _steps(self._traj.file)
 
     def __getitem__(self, index):
         if isinstance(index, slice):
@@ -285,8 +308,7 @@ def write_gsd(path, frames, precision="single"):
                 obs = {key: v for key, v in a.info.items() if key not in skip
                        and isinstance(v, (int, float, np.ndarray, np.floating))}
                 par = {"pbc": [bool(x) for x in a.pbc[:2]]} if k == 0 else None
-                t.append(hoomd_frame(a, step=a.info.get("step", k), observables=obs,
-                                     precision=precision, parameters=par))
+                _append(t, hoomd_frame(a, step=a.info.get("step", k), observables=obs), par)
     return len(frames)
 
 
@@ -342,13 +364,17 @@ class GSDWriter:
         from .runfiles import atomic_output
         hoomd = _gsd_hoomd()
         with hoomd.open(self.path, "r") as t:
-            steps = [int(f.configuration.step) for f in t]
+            steps = _steps(t.file)
             keep = int(np.searchsorted(steps, int(self.dyn.nsteps), side="right"))
             if keep == len(steps):
                 return
+            par = (t.file.read_chunk(0, "chiralgran/parameters")
+                   if t.file.chunk_exists(0, "chiralgran/parameters") else None)
             with atomic_output(self.path) as tmp, \
                     hoomd.open(tmp, "w", precision=self.precision) as out:
                 for k in range(keep):
+                    if k == 0 and par is not None:
+                        out.file.write_chunk("chiralgran/parameters", par)
                     out.append(t[k])
 
     def write(self, atoms=None):
@@ -363,7 +389,7 @@ class GSDWriter:
             time = float(atoms.info.get("time", step))
         obs = {name: fn(atoms) for name, fn in self.observables.items()}
         par = _run_parameters(atoms, self.dyn) if self._nframes == 0 else None
-        self._traj.append(hoomd_frame(atoms, step, time, obs, self.precision, par))
+        _append(self._traj, hoomd_frame(atoms, step, time, obs), par)
         self._traj.flush()
         self._nframes += 1
         self._last_step = step

@@ -5,6 +5,7 @@ Layout (T frames, N discs, everything float64 unless noted)::
     h5md/                       attrs version=[1, 1]; author/ (name), creator/ (name, version)
     particles/all/
         box/                    attrs dimension=2, boundary=["periodic"|"none"] * 2
+                                (dimension=3: the discs embedded in 3D, see H5MDWriter)
             edges/{step,time,value (T, 2, 2)}   cell vectors as rows (ASE convention)
         position/{step (T,) int64, time (T,), value (T, N, 2)}
         velocity/{..., value (T, N, 2)}
@@ -187,13 +188,21 @@ class H5MDWriter:
         Frames per HDF5 chunk of the per-particle series.  1 keeps the per-frame flush
         cheap (a flush recompresses the partly filled last chunk); raise it for better
         compression of small systems written rarely.
+    dimension : {2, 3}
+        2: the 2D layout.  3: the same discs embedded in 3D (box dimension 3, edges
+        (T, 3, 3) with the cell's third vector, position/velocity/force (T, N, 3) with
+        z = 0), which the H5MD readers of 3D codes (MDAnalysis) require.  Both read back
+        the same with :class:`H5MDReader`.  When appending, the file's layout is kept.
     """
 
     def __init__(self, path, atoms, dyn=None, mode="w", contacts=False, observables=None,
                  default_observables=True, compression="gzip", compression_opts=4,
-                 velocities=True, forces=True, author=None, frames_per_chunk=1):
+                 velocities=True, forces=True, author=None, frames_per_chunk=1, dimension=2):
         if mode not in ("w", "a"):
             raise ValueError(f"mode must be 'w' or 'a', got {mode!r}")
+        if dimension not in (2, 3):
+            raise ValueError(f"dimension must be 2 or 3, got {dimension!r}")
+        self.dimension = int(dimension)
         self.path = os.fspath(path)
         self.atoms = atoms
         self.dyn = dyn
@@ -275,17 +284,18 @@ class H5MDWriter:
                                         chunks=(1024,))
         self._time = tmp.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64,
                                         chunks=(1024,))
-        tmp.create_dataset("value", shape=(0, self.n, 2), maxshape=(None, self.n, 2),
-                           dtype=np.float64, chunks=self._chunk((self.n, 2)), **self._comp)
+        d = self.dimension
+        tmp.create_dataset("value", shape=(0, self.n, d), maxshape=(None, self.n, d),
+                           dtype=np.float64, chunks=self._chunk((self.n, d)), **self._comp)
         for name in self._elements:
             if name != "position":
-                self._series(part, name, (self.n,) if _PER_FRAME[name] == 1 else (self.n, 2))
+                self._series(part, name, (self.n,) if _PER_FRAME[name] == 1 else (self.n, d))
         box = part.create_group("box")
-        box.attrs["dimension"] = np.int32(2)
+        box.attrs["dimension"] = np.int32(d)
         pbc = self.atoms.pbc
-        box.attrs["boundary"] = np.array(["periodic" if p else "none" for p in pbc[:2]],
+        box.attrs["boundary"] = np.array(["periodic" if p else "none" for p in pbc[:d]],
                                          dtype=h5py.string_dtype())
-        self._series(box, "edges", (2, 2))
+        self._series(box, "edges", (d, d))
         part.create_dataset("radius", data=np.asarray(self.atoms.arrays["radii"], float))
         part.create_dataset("mass", data=np.asarray(self.atoms.get_masses(), float))
         obs = f.create_group("observables")
@@ -319,6 +329,7 @@ class H5MDWriter:
                              f"atoms has {self.n}; write to a new file")
         self._step = part["position/step"]
         self._time = part["position/time"]
+        self.dimension = int(part["box"].attrs["dimension"])
         _relink_clock(f, self._step, self._time)
         self._elements = [k for k in _PER_FRAME if k in part]
         have = set(f["observables"].keys()) if "observables" in f else set()
@@ -383,17 +394,18 @@ class H5MDWriter:
             step = nframe
             time = float(atoms.info.get("time", step))
         res = getattr(atoms.calc, "results", {}) if atoms.calc is not None else {}
-        data = {"position": atoms.positions[:, :2],
-                "velocity": atoms.get_velocities()[:, :2],
+        d = self.dimension
+        data = {"position": atoms.positions[:, :d],
+                "velocity": atoms.get_velocities()[:, :d],
                 "angle": atoms.arrays["angles"],
                 "angular_velocity": atoms.arrays["angular_velocities"]}
         frc = res.get("forces")
-        data["force"] = np.asarray(frc)[:, :2] if frc is not None else np.full((self.n, 2), np.nan)
+        data["force"] = np.asarray(frc)[:, :d] if frc is not None else np.full((self.n, d), np.nan)
         tq = res.get("torques")
         data["torque"] = np.asarray(tq) if tq is not None else np.full(self.n, np.nan)
         for name in self._elements:
             self._append(self._ds[name], data[name])
-        self._append(self._ds["box"], atoms.cell.array[:2, :2])
+        self._append(self._ds["box"], atoms.cell.array[:d, :d])
         for name, fn in self.observables.items():
             self._append(self._obs_ds[name], np.asarray(fn(atoms), float))
         for name in self._obs_nan:
@@ -512,8 +524,10 @@ class H5MDReader:
         self.n = int(part["radius"].shape[0])
         self.radius = part["radius"][:]
         self.mass = part["mass"][:]
-        bnd = [b.decode() if isinstance(b, bytes) else str(b) for b in part["box"].attrs["boundary"]]
-        self.pbc = tuple(b == "periodic" for b in bnd) + (False,)
+        bnd = [b.decode() if isinstance(b, bytes) else str(b)
+               for b in part["box"].attrs["boundary"]]
+        self.pbc = tuple(b == "periodic" for b in bnd[:2]) + (False,)
+        self.dimension = int(part["box"].attrs["dimension"])
         par = self.file["parameters"].attrs.get("chiralgran") if "parameters" in self.file else None
         self.parameters = json.loads(par) if par else {}
 
@@ -539,10 +553,10 @@ class H5MDReader:
         part = self.file["particles/all"]
         n = self.n
         pos = np.zeros((n, 3))
-        pos[:, :2] = part["position/value"][k]
+        pos[:, :2] = part["position/value"][k][:, :2]
         cell = np.zeros((3, 3))
         cell[2, 2] = 1.0
-        cell[:2, :2] = part["box/edges/value"][k]
+        cell[:2, :2] = part["box/edges/value"][k][:2, :2]
         atoms = Atoms(numbers=np.zeros(n, int), positions=pos, cell=cell, pbc=self.pbc)
         atoms.set_array("radii", self.radius.copy())
         atoms.set_masses(self.mass.copy())
@@ -552,7 +566,7 @@ class H5MDReader:
                         else np.zeros(n))
         if "velocity" in part:
             mom = np.zeros((n, 3))
-            mom[:, :2] = part["velocity/value"][k] * self.mass[:, None]
+            mom[:, :2] = part["velocity/value"][k][:, :2] * self.mass[:, None]
             atoms.set_momenta(mom)
         if "torque" in part:
             atoms.set_array("torques", part["torque/value"][k])
@@ -563,7 +577,7 @@ class H5MDReader:
             atoms.info[name] = np.array(v) if np.ndim(v) else float(v)
         if "force" in part:
             f = np.zeros((n, 3))
-            f[:, :2] = part["force/value"][k]
+            f[:, :2] = part["force/value"][k][:, :2]
             if np.all(np.isfinite(f)):
                 atoms.calc = SinglePointCalculator(atoms, forces=f)
         return atoms

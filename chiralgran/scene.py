@@ -31,7 +31,8 @@ SCHEMA = {
               "phase": (float, None), "rate": (float, None), "thickness": (float, None)},
     "run": {"dt": (float, _REQ), "steps": (int, _REQ), "scheme": (str, "verlet"),
             "max_overlap": (float, 1.0), "check_timestep": (bool, True)},
-    "output": {"h5md": (str, None), "gsd": (str, None), "interval": (int, 100),
+    "output": {"h5md": (str, None), "h5md_dimension": (int, 2), "gsd": (str, None),
+               "gsd_precision": (str, "single"), "interval": (int, 100),
                "contacts": (bool, False),
                "compression": (str, "gzip"), "checkpoint": (str, None),
                "checkpoint_interval": (int, 1000), "extxyz": (str, None)},
@@ -142,6 +143,13 @@ def parse_scene(data, base_dir="."):
             raise SceneError(f"scene.{sec}.{k} must be {'>= 0' if k == 'steps' else '>= 1'}, "
                              f"got {out[sec][k]}")
     _check_ranges(out)
+    o = out["output"]
+    if o["h5md_dimension"] not in (2, 3):
+        raise SceneError(f"scene.output.h5md_dimension must be 2 (the 2D layout) or 3 (the "
+                         f"discs embedded in 3D, for MDAnalysis), got {o['h5md_dimension']}")
+    if o["gsd_precision"] not in ("single", "double"):
+        raise SceneError(f"scene.output.gsd_precision must be 'single' or 'double', got "
+                         f"{o['gsd_precision']!r}")
     comp = out["output"]["compression"]
     if comp not in ("gzip", "lzf", "none"):
         raise SceneError(f"scene.output.compression must be 'gzip', 'lzf' or 'none', got {comp!r}")

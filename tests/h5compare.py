@@ -68,3 +68,30 @@ def snapshot(folder):
             with open(p, "rb") as fh:
                 out[os.path.relpath(p, folder)] = hashlib.sha256(fh.read()).hexdigest()
     return out
+
+
+def gsd_frames(path):
+    """Every field of every frame of a GSD file as gsd.hoomd reads it (which chunks a
+    frame stores depends on what its writer saw before: GSD omits values equal to frame
+    0's, so files are compared by what they read as)."""
+    import gsd.hoomd
+    out = []
+    with gsd.hoomd.open(path) as t:
+        for f in t:
+            d = {f"configuration/{k}": getattr(f.configuration, k)
+                 for k in ("step", "dimensions", "box")}
+            d.update({f"particles/{k}": getattr(f.particles, k)
+                      for k in f.particles._default_value})
+            d.update({f"log/{k}": v for k, v in f.log.items()})
+            out.append(d)
+    return out
+
+
+def assert_same_gsd(a, b):
+    fa, fb = gsd_frames(a), gsd_frames(b)
+    assert len(fa) == len(fb), (len(fa), len(fb))
+    for k, (x, y) in enumerate(zip(fa, fb)):
+        assert sorted(x) == sorted(y), k
+        for name in x:
+            assert np.array_equal(np.asarray(x[name]), np.asarray(y[name])), (k, name)
+    return len(fa)

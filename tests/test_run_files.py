@@ -2,6 +2,7 @@
 resumes into the copy, a checkpoint cannot steer writes elsewhere), one writer per run (an
 OS lock naming the holder), stale temporaries cleaned, one overwrite policy validated
 before the first byte, SIGKILL/SIGINT + resume equal to the uninterrupted run."""
+import importlib.util
 import json
 import os
 import random
@@ -13,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from h5compare import assert_same_h5, snapshot
+from h5compare import assert_same_gsd, assert_same_h5, snapshot
 
 from chiralgran import cli
 from chiralgran.checkpoint import load_checkpoint
@@ -219,7 +220,8 @@ def test_signalled_run_resumes_into_the_uninterrupted_file(tmp_path, capsys, sig
     seed = random.SystemRandom().randrange(2**32)
     print(f"signal after random.Random({seed}).uniform(0.1, 0.6) s")
     run = tmp_path / "run"
-    path = scene(run, steps=10**9, interval=100, every=370)
+    gsd = 'gsd = "run.gsd"\n' if importlib.util.find_spec("gsd") else ""
+    path = scene(run, steps=10**9, interval=100, every=370, extra=gsd)
     proc = subprocess.Popen([sys.executable, "-m", "chiralgran", "run", path, "-q"],
                             env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
@@ -245,8 +247,10 @@ def test_signalled_run_resumes_into_the_uninterrupted_file(tmp_path, capsys, sig
     more = 1000
     assert run_cli(capsys, "resume", run / "run.ckpt", "--steps", more, "-q")[0] == 0
     ref = tmp_path / "ref"
-    assert run_cli(capsys, "run", scene(ref, interval=100, every=370), "--steps",
+    assert run_cli(capsys, "run", scene(ref, interval=100, every=370, extra=gsd), "--steps",
                    done + more, "-q")[0] == 0
     names = assert_same_h5(run / "run.h5", ref / "run.h5")
+    if gsd:                     # the GSD trajectory written beside it, appended the same way
+        assert assert_same_gsd(run / "run.gsd", ref / "run.gsd") == len(steps_of(ref / "run.h5"))
     assert "observables/strain/step" in names and "chiralgran/contacts/ft" in names
     assert steps_of(run / "run.h5")[-1] == done + more - (done + more) % 100
