@@ -6,9 +6,12 @@ m = density * pi * R^2.  The cell is ``pbc = (True, True, False)`` with the thir
 vector of length 1 along z, so ``atoms.get_volume()`` is the 2D area.
 
 Modules: :mod:`~chiralgran.build.lattice` (discs, perfect lattices, the measurement
-scene), :mod:`~chiralgran.build.relax` (frictionless relaxation of overlaps).
+scene), :mod:`~chiralgran.build.relax` (frictionless relaxation of overlaps),
+:mod:`~chiralgran.build.lammps_data` (LAMMPS ``atom_style sphere`` data files, both ways).
 """
+from .lammps_data import read_lammps_data, write_lammps_data
 from .lattice import discs, lattice_scene, lattice_spacing, triangular_lattice
 from .relax import relax
 
-__all__ = ["discs", "triangular_lattice", "lattice_spacing", "lattice_scene", "relax"]
+__all__ = ["discs", "triangular_lattice", "lattice_spacing", "lattice_scene", "relax",
+           "read_lammps_data", "write_lammps_data"]
