@@ -4,7 +4,8 @@ Layers (as in jax-md): :mod:`chiralgran.cell` (space), :mod:`chiralgran.calculat
 ``_friction.pxd`` (energy/forces), :mod:`chiralgran.dynamics` and
 :mod:`chiralgran.drives` (simulate).  See docs/model.md for every equation.
 """
-from . import analysis, build, checkpoint, checks, defaults, export, h5md, measure, observe, strain, theory
+from . import (analysis, build, checkpoint, checks, defaults, export, gsd, h5md, measure,
+               observe, strain, theory, view)
 from .calculator import ChiralGranular
 from .cell import Cell
 from .drives import BoundaryShear, Drive, NoDrive, OscillatoryShear, SteadyShear

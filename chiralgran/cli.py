@@ -1,8 +1,9 @@
 """``chiralgran`` command line.
 
 Subcommands: ``moduli`` (elastic tensor of a driven lattice, chiral vs passive),
-``demo`` (emergent spin of a driven chiral lattice), and the data commands ``run``, ``resume``,
-``info``, ``view`` (:mod:`chiralgran.cli_data`).  Each subcommand registers itself through a
+``demo`` (emergent spin of a driven chiral lattice; ``--write-scene`` writes the example
+scene file), and the data commands ``run``, ``resume``, ``info``, ``export``, ``view``
+(:mod:`chiralgran.cli_data`).  Each subcommand registers itself through a
 ``_add_<name>(subparsers)`` function that sets ``func``; add new ones to ``COMMANDS``.
 """
 from __future__ import annotations
@@ -15,7 +16,7 @@ import warnings
 from . import cli_data
 from .defaults import MODULI_SCENE, ROTATIONAL_DRAG_FRAMES
 
-__all__ = ["main", "build_parser", "DEFAULT_SCENE"]
+__all__ = ["main", "build_parser", "DEFAULT_SCENE", "example_scene"]
 
 #: the documented default scene of ``chiralgran moduli`` (docs/validation.md)
 DEFAULT_SCENE = MODULI_SCENE
@@ -166,10 +167,33 @@ def _add_demo(sub):
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     _scene_args(p, dict(DEFAULT_SCENE, nx=16, ny=16))
     p.add_argument("--average", type=int, default=100, help="periods measured")
+    p.add_argument("--write-scene", metavar="PATH", nargs="?", const="scene.toml",
+                   help="write the example scene file shipped with chiralgran (default "
+                        "scene.toml) for `chiralgran run`, and exit")
+    p.add_argument("--overwrite", action="store_true",
+                   help="let --write-scene replace an existing file")
     p.set_defaults(func=cli_data._guard(cmd_demo))
 
 
+def example_scene():
+    """Text of the example scene file shipped with chiralgran (``chiralgran/data``)."""
+    from importlib.resources import files
+    return (files("chiralgran") / "data" / "scene.toml").read_text()
+
+
+def _write_scene(args):
+    from .runfiles import atomic_output, check_outputs
+    check_outputs({"--write-scene": args.write_scene}, args.overwrite)
+    with atomic_output(args.write_scene) as tmp, open(tmp, "w") as fh:
+        fh.write(example_scene())
+    if not args.quiet:
+        print(f"wrote {args.write_scene}; run it with `chiralgran run {args.write_scene}`")
+    return 0
+
+
 def cmd_demo(args):
+    if args.write_scene:
+        return _write_scene(args)
     from .measure import EmergentSpin
     sp = EmergentSpin(amplitude=args.amplitude, period=args.period, dt=args.dt,
                       equilibrate=args.equilibrate, average=args.average,

@@ -262,6 +262,81 @@ def test_view_png_and_gif(tmp_path):
     assert Image.open(tmp_path / "a.gif").n_frames == len(frames)
 
 
+def test_view_reads_only_the_frames_it_draws(tmp_path, capsys, monkeypatch):
+    """`chiralgran view` of one frame of a 31-frame file reads that frame (and, for
+    dangle, its predecessor); an animation of ::10 reads those 4; a GIF shows a progress
+    bar of the frames encoded on a terminal."""
+    from chiralgran.view import save_animation
+    recorded_frames(tmp_path, 600)
+    read = []
+    real = H5MDReader._frame
+    monkeypatch.setattr(H5MDReader, "_frame", lambda self, k: read.append(k) or real(self, k))
+    h5 = str(tmp_path / "v.h5")
+    assert cli_data.main(["view", h5, "--frame", "7", "-o", str(tmp_path / "a.png"), "-q"]) == 0
+    assert read == [7]
+    read.clear()
+    assert cli_data.main(["view", h5, "--color", "dangle", "-o", str(tmp_path / "b.png"),
+                          "-q"]) == 0
+    assert sorted(read) == [29, 30]
+    read.clear()
+    assert cli_data.main(["view", h5, "--gif", str(tmp_path / "a.gif"), "--frames", "::10",
+                          "-q"]) == 0
+    assert read == [0, 10, 20, 30]
+    capsys.readouterr()
+    frames = read_h5md(h5, "::10")
+    save_animation(frames, tmp_path / "c.gif", progress=True)
+    err = capsys.readouterr().err
+    assert "c.gif" in err and "4/4" in err and "frame" in err
+
+
+def test_dangle_without_a_previous_frame_says_what_it_draws(tmp_path):
+    """The first frame has no angle change: it is drawn as the spin and its title and
+    colour bar say so; later frames are the angle change."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from chiralgran.view import render
+    frames = recorded_frames(tmp_path, 40)
+    fig, ax = plt.subplots()
+    _, coll = render(frames[0], color="dangle", ax=ax)
+    assert "no previous frame" in ax.get_title()
+    assert "no previous frame" in fig.axes[-1].get_ylabel()
+    assert np.array_equal(coll.get_array()[:len(frames[0])],
+                          frames[0].arrays["angular_velocities"])
+    fig2, ax2 = plt.subplots()
+    _, coll2 = render(frames[1], color="dangle", prev=frames[0], ax=ax2)
+    assert "no previous frame" not in ax2.get_title()
+    assert fig2.axes[-1].get_ylabel() == "angle change / time between frames"
+    dth = (frames[1].arrays["angles"] - frames[0].arrays["angles"]) / 1.0
+    assert np.allclose(coll2.get_array()[:len(frames[1])], dth)
+    plt.close("all")
+
+
+def test_info_shows_point_loads_and_the_example_scene_runs(tmp_path, capsys, monkeypatch):
+    """The shipped example scene (`chiralgran demo --write-scene`) runs; point loads
+    given in a scene are recorded in the trajectory's parameters and the checkpoint,
+    and `chiralgran info` prints them."""
+    from chiralgran import cli
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["demo", "--write-scene", "-q"]) == 0
+    assert cli.main(["demo", "--write-scene", "-q"]) == 2           # exists
+    capsys.readouterr()
+    text = (tmp_path / "scene.toml").read_text()
+    assert text == cli.example_scene() and load_scene("scene.toml")["model"]["eps"] == 0.6
+    (tmp_path / "scene.toml").write_text(text + "\n[[loads]]\nindices = [3, 17]\n"
+                                         "force = [0.001, 0.0]\ntorque = 0.0005\n")
+    assert cli.main(["run", "scene.toml", "--steps", "200", "-q"]) == 0
+    want = [{"indices": [3, 17], "force": [[0.001, 0.0]] * 2, "torque": [0.0005] * 2}]
+    for f in ("run.h5", "run.ckpt"):
+        assert cli.main(["info", f, "--json"]) == 0
+        d = json.loads(capsys.readouterr().out)
+        got = d["parameters"]["loads"] if f == "run.h5" else d["loads"]
+        assert got == want, f
+    assert cli.main(["info", "run.h5"]) == 0
+    assert ("loads: [indices=[3, 17], force=[[0.001, 0], [0.001, 0]], torque=[0.0005, 0.0005]]"
+            in capsys.readouterr().out)
+
+
 def test_view_mp4(tmp_path):
     """MP4 through ffmpeg: the imageio-ffmpeg binary of the test extras when ffmpeg is not
     on the PATH; the file decodes to one video frame per trajectory frame, and the global
