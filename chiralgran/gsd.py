@@ -53,6 +53,17 @@ def _gsd_hoomd():
     return gsd.hoomd
 
 
+def _open(hoomd, path, mode, precision="single"):
+    """gsd.hoomd.open; precision="double" needs gsd >= 5 (older versions write float32)."""
+    if precision == "single":
+        return hoomd.open(path, mode)
+    try:
+        return hoomd.open(path, mode, precision=precision)
+    except TypeError:
+        raise ImportError("double-precision GSD files need gsd >= 5: pip install -U gsd, or "
+                          "write precision='single'") from None
+
+
 def is_gsd(path):
     """True if ``path`` is a GSD file (by its magic number)."""
     try:
@@ -303,7 +314,7 @@ def write_gsd(path, frames, precision="single"):
         raise ValueError("no frames to write")
     skip = {"step", "time"}
     with atomic_output(path) as tmp:
-        with hoomd.open(tmp, "w", precision=precision) as t:
+        with _open(hoomd, tmp, "w", precision) as t:
             for k, a in enumerate(frames):
                 obs = {key: v for key, v in a.info.items() if key not in skip
                        and isinstance(v, (int, float, np.ndarray, np.floating))}
@@ -350,12 +361,12 @@ class GSDWriter:
         self._nframes = 0
         if mode == "a" and os.path.exists(self.path) and os.path.getsize(self.path):
             self._trim()
-            self._traj = hoomd.open(self.path, "a", precision=precision)
+            self._traj = _open(hoomd, self.path, "a", precision)
             self._nframes = len(self._traj)
             if self._nframes:
                 self._last_step = int(self._traj[self._nframes - 1].configuration.step)
         else:
-            self._traj = hoomd.open(self.path, "w", precision=precision)
+            self._traj = _open(hoomd, self.path, "w", precision)
 
     def _trim(self):
         """Drop frames later than ``dyn.nsteps`` (rewriting the file, atomically)."""
@@ -371,7 +382,7 @@ class GSDWriter:
             par = (t.file.read_chunk(0, "chiralgran/parameters")
                    if t.file.chunk_exists(0, "chiralgran/parameters") else None)
             with atomic_output(self.path) as tmp, \
-                    hoomd.open(tmp, "w", precision=self.precision) as out:
+                    _open(hoomd, tmp, "w", self.precision) as out:
                 for k in range(keep):
                     if k == 0 and par is not None:
                         out.file.write_chunk("chiralgran/parameters", par)
