@@ -22,8 +22,17 @@ import numpy as np
 
 from .runfiles import atomic_output
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "Checkpointer", "save_checkpoint",
-           "load_checkpoint", "load_dynamics", "drive_to_dict", "drive_from_dict"]
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "CheckpointError",
+    "Checkpointer",
+    "drive_from_dict",
+    "drive_to_dict",
+    "load_checkpoint",
+    "load_dynamics",
+    "save_checkpoint",
+]
 
 FORMAT = "chiralgran-checkpoint"
 #: (major, minor) written.  2.0 added the frame of the rotational drag
@@ -256,9 +265,9 @@ def load_dynamics(path, cls=None, nthreads=None, **kwargs):
     atoms.calc = ChiralGranular(**cpar,
                                 nthreads=meta.get("nthreads") if nthreads is None else nthreads)
     dm = meta["dynamics"]
-    opts = dict(drive=drive_from_dict(meta["drive"]), loads=_loads_from_list(meta["loads"]),
-                scheme=dm["scheme"], affine_start=False, check_timestep=False,
-                max_overlap=dm["max_overlap"])
+    opts = {"drive": drive_from_dict(meta["drive"]), "loads": _loads_from_list(meta["loads"]),
+            "scheme": dm["scheme"], "affine_start": False, "check_timestep": False,
+            "max_overlap": dm["max_overlap"]}
     if "initial_overlap" in inspect.signature(cls.__init__).parameters:
         opts["initial_overlap"] = None      # the state was accepted when it was written
     opts.update(kwargs)

@@ -13,10 +13,11 @@ import os
 import sys
 import time
 import warnings
+
 from . import cli_data
 from .defaults import MODULI_SCENE, ROTATIONAL_DRAG_FRAMES
 
-__all__ = ["main", "build_parser", "DEFAULT_SCENE", "example_scene"]
+__all__ = ["DEFAULT_SCENE", "build_parser", "example_scene", "main", "moduli_record"]
 
 #: the documented default scene of ``chiralgran moduli`` (docs/validation.md)
 DEFAULT_SCENE = MODULI_SCENE
@@ -102,6 +103,23 @@ def _measure(args, eps):
     return et.compute(_scene(args, eps))
 
 
+def moduli_record(chiral, passive, settings, caught=(), wall_time=None):
+    """The one schema of ``moduli.json`` (``chiralgran moduli``) and of
+    ``fig2b_moduli.json`` (examples/fig2b_stress_strain.py), documented in docs/data.md:
+    the chiral :meth:`ElasticTensor.to_dict` at the top level, ``passive`` (the same for
+    the passive system, or absent), ``settings`` (of the run: the command-line options or
+    the script's scene and protocol), ``warnings`` (their
+    messages) and ``total_wall_time`` (s)."""
+    data = chiral.to_dict()
+    data["settings"] = dict(settings)
+    if passive is not None:
+        data["passive"] = passive.to_dict()
+    data["warnings"] = [str(getattr(x, "message", x)) for x in caught]
+    if wall_time is not None:
+        data["total_wall_time"] = float(wall_time)
+    return data
+
+
 def _moduli_outputs(args):
     js = os.path.join(args.out, "moduli.json")
     png = None if args.no_figure else os.path.join(args.out, "stress_strain.png")
@@ -121,12 +139,9 @@ def cmd_moduli(args):
         chiral = _measure(args, args.eps)
         passive = None if args.no_passive else _measure(args, args.passive_eps)
         caught = list(w)
-    data = chiral.to_dict()
-    data["cli"] = {k: v for k, v in vars(args).items() if k != "func"}
-    if passive is not None:
-        data["passive"] = passive.to_dict()
-    data["warnings"] = [str(x.message) for x in caught]
-    data["total_wall_time"] = time.perf_counter() - t0
+    data = moduli_record(chiral, passive, {k: v for k, v in vars(args).items()
+                                           if k not in ("func", "out")},
+                         caught, time.perf_counter() - t0)
     os.makedirs(args.out, exist_ok=True)
     with atomic_output(js) as tmp:
         write_json(data, tmp)
@@ -203,7 +218,7 @@ def cmd_demo(args):
           f"{sp.mean * args.period / (2 * 3.141592653589793):+.3e} turns per period), "
           f"particle std {sp.std:.2e}")
     if not args.quiet:
-        y, om, cnt = sp.layer_profile()
+        y, om, _ = sp.layer_profile()
         print("layer profile (y, Omega):")
         for yy, oo in zip(y, om):
             print(f"  {yy:8.3f}  {oo:+.5e}")

@@ -13,8 +13,16 @@ import sys
 
 import numpy as np
 
-__all__ = ["add_subparsers", "cmd_run", "cmd_resume", "cmd_info", "cmd_view", "cmd_export",
-           "main", "ProgressBar"]
+__all__ = [
+    "ProgressBar",
+    "add_subparsers",
+    "cmd_export",
+    "cmd_info",
+    "cmd_resume",
+    "cmd_run",
+    "cmd_view",
+    "main",
+]
 
 
 class ProgressBar:
@@ -225,6 +233,15 @@ def _check_run_outputs(out, overwrite):
     if out.get("extxyz") and not out.get("h5md"):
         raise SceneError("scene.output.extxyz exports the trajectory at the end of the run: "
                          "set scene.output.h5md too")
+    _check_gsd_installed(out)
+
+
+def _check_gsd_installed(out):
+    import importlib.util
+    if out.get("gsd") and importlib.util.find_spec("gsd") is None:
+        from .scene import SceneError
+        raise SceneError("scene.output.gsd needs the gsd package: pip install gsd (or pip "
+                         "install 'chiralgran[gsd]')")
 
 
 def _relative_outputs(out):
@@ -370,6 +387,7 @@ def cmd_resume(args):
 
 def _check_resume_outputs(out):
     """A resumed run appends only to files of its own kind."""
+    _check_gsd_installed(out)
     from .h5md import is_h5md
     if out.get("h5md") and os.path.exists(out["h5md"]) and not is_h5md(out["h5md"]):
         raise ValueError(f"{out['h5md']} (the run's trajectory) exists but is not an H5MD "
@@ -541,7 +559,7 @@ def _guard(func):
         try:
             return func(args)
         except (SceneError, CheckpointError, FileNotFoundError, FileExistsError,
-                ValueError, TypeError, RuntimeError, OSError, KeyError) as exc:
+                ValueError, TypeError, RuntimeError, OSError, KeyError, ImportError) as exc:
             msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
             _err(" ".join(str(msg).split("\n")))
             return 2

@@ -16,7 +16,7 @@ from ase import Atoms
 from ase.calculators.calculator import all_properties
 from ase.calculators.singlepoint import SinglePointCalculator
 
-__all__ = ["write_extxyz", "prepare_for_export", "export_frames", "FLOAT_FORMAT"]
+__all__ = ["FLOAT_FORMAT", "export_frames", "prepare_for_export", "write_extxyz"]
 
 
 def prepare_for_export(atoms):

@@ -36,12 +36,13 @@ the drive's cell, whose extent along y the discs may leave (HOOMD boxes are peri
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 
 import numpy as np
 
-__all__ = ["GSDWriter", "GSDReader", "read_gsd", "write_gsd", "is_gsd", "hoomd_frame"]
+__all__ = ["GSDReader", "GSDWriter", "hoomd_frame", "is_gsd", "read_gsd", "write_gsd"]
 
 
 def _gsd_hoomd():
@@ -313,13 +314,12 @@ def write_gsd(path, frames, precision="single"):
     if not frames:
         raise ValueError("no frames to write")
     skip = {"step", "time"}
-    with atomic_output(path) as tmp:
-        with _open(hoomd, tmp, "w", precision) as t:
-            for k, a in enumerate(frames):
-                obs = {key: v for key, v in a.info.items() if key not in skip
-                       and isinstance(v, (int, float, np.ndarray, np.floating))}
-                par = {"pbc": [bool(x) for x in a.pbc[:2]]} if k == 0 else None
-                _append(t, hoomd_frame(a, step=a.info.get("step", k), observables=obs), par)
+    with atomic_output(path) as tmp, _open(hoomd, tmp, "w", precision) as t:
+        for k, a in enumerate(frames):
+            obs = {key: v for key, v in a.info.items() if key not in skip
+                   and isinstance(v, (int, float, np.ndarray, np.floating))}
+            par = {"pbc": [bool(x) for x in a.pbc[:2]]} if k == 0 else None
+            _append(t, hoomd_frame(a, step=a.info.get("step", k), observables=obs), par)
     return len(frames)
 
 
@@ -419,7 +419,5 @@ class GSDWriter:
         self.close()
 
     def __del__(self):
-        try:
+        with contextlib.suppress(Exception):     # interpreter shutdown: nothing to report
             self.close()
-        except Exception:
-            pass

@@ -33,6 +33,7 @@ is skipped by the reader and dropped by an appending writer.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import warnings
@@ -44,8 +45,14 @@ from ase.calculators.singlepoint import SinglePointCalculator
 
 from .defaults import disc_inertia
 
-__all__ = ["H5MDWriter", "H5MDReader", "read_h5md", "is_h5md", "standard_observables",
-           "run_parameters"]
+__all__ = [
+    "H5MDReader",
+    "H5MDWriter",
+    "is_h5md",
+    "read_h5md",
+    "run_parameters",
+    "standard_observables",
+]
 
 _PER_FRAME = {  # element: (tail shape from N, source)
     "position": 2, "velocity": 2, "force": 2, "angle": 1, "angular_velocity": 1, "torque": 1,
@@ -350,7 +357,7 @@ class H5MDWriter:
     def _truncate(self, nframes):
         """Keep the first ``nframes`` frames (after a resume from an earlier checkpoint)."""
         f = self.file
-        cont = f["chiralgran/contacts"] if "chiralgran/contacts" in f else None
+        cont = f.get("chiralgran/contacts")
         if cont is not None:
             if len(cont["offset"]) > nframes:
                 flat = int(cont["offset"][nframes])
@@ -421,20 +428,20 @@ class H5MDWriter:
         cont = self._cont
         if self.dyn is None:
             ii = np.zeros(0, np.int32)
-            sel = dict(i=ii, j=ii, s=np.zeros(0), state=np.zeros(0, np.uint8),
-                       fn=np.zeros(0), ft=np.zeros(0))
+            sel = {"i": ii, "j": ii, "s": np.zeros(0), "state": np.zeros(0, np.uint8),
+                   "fn": np.zeros(0), "ft": np.zeros(0)}
         else:
             # the closed contacts of this frame's state, with their forces: a function of
             # the state only, so a resumed run writes what the uninterrupted one does
             c = self.dyn.contacts()
-            sel = dict(i=c.i, j=c.j, s=c.s, state=c.state, fn=c.fn, ft=c.ft)
+            sel = {"i": c.i, "j": c.j, "s": c.s, "state": c.state, "fn": c.fn, "ft": c.ft}
         start = cont["i"].shape[0]
         cnt = len(sel["i"])
-        for name in _CONTACT_FIELDS:
+        for name, dtype in _CONTACT_FIELDS.items():
             ds = cont[name]
             ds.resize((start + cnt,))
             if cnt:
-                ds[start:] = np.asarray(sel[name], _CONTACT_FIELDS[name])
+                ds[start:] = np.asarray(sel[name], dtype)
         self._append(cont["offset"], start)
         self._append(cont["count"], cnt)
 
@@ -452,10 +459,8 @@ class H5MDWriter:
         self.close()
 
     def __del__(self):
-        try:
+        with contextlib.suppress(Exception):     # interpreter shutdown: nothing to report
             self.close()
-        except Exception:
-            pass
 
 
 def _value_datasets(f):
@@ -477,7 +482,7 @@ def _readable_frames(f, check=None):
     n = min([f["particles/all/position/step"].shape[0],
              f["particles/all/position/time"].shape[0]]
             + [ds.shape[0] for ds in _value_datasets(f)])
-    cont = f["chiralgran/contacts"] if "chiralgran/contacts" in f else None
+    cont = f.get("chiralgran/contacts")
     if cont is not None:
         n = min(n, cont["offset"].shape[0], cont["count"].shape[0])
     k = n

@@ -20,8 +20,14 @@ import glob
 import os
 import tempfile
 
-__all__ = ["RunLockedError", "RunLock", "atomic_output", "remove_stale_temporaries",
-           "check_outputs", "fsync_dir"]
+__all__ = [
+    "RunLock",
+    "RunLockedError",
+    "atomic_output",
+    "check_outputs",
+    "fsync_dir",
+    "remove_stale_temporaries",
+]
 
 
 class RunLockedError(ValueError):

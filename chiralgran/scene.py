@@ -17,7 +17,7 @@ try:                                    # Python >= 3.11
 except ModuleNotFoundError:             # pragma: no cover - Python < 3.11
     import tomli as tomllib
 
-__all__ = ["SceneError", "SCHEMA", "DRIVE_KEYS", "load_scene", "parse_scene", "build_scene"]
+__all__ = ["DRIVE_KEYS", "SCHEMA", "SceneError", "build_scene", "load_scene", "parse_scene"]
 
 _REQ = object()
 
@@ -293,7 +293,7 @@ def _key_of(section, msg):
     import re
     low = msg.lower()
     hits = []
-    for k in SCHEMA[section] if section in SCHEMA else ():
+    for k in SCHEMA.get(section, ()):
         m = re.search(rf"(?<![\w.]){re.escape(k)}(?![\w])", low)
         if m:
             hits.append((m.start(), k))

@@ -15,8 +15,15 @@ import os
 
 import numpy as np
 
-__all__ = ["QUANTITIES", "quantity", "render", "save_png", "save_animation", "load_frames",
-           "open_frames"]
+__all__ = [
+    "QUANTITIES",
+    "load_frames",
+    "open_frames",
+    "quantity",
+    "render",
+    "save_animation",
+    "save_png",
+]
 
 QUANTITIES = {
     "spin": "angular velocity",
@@ -168,6 +175,7 @@ def open_frames(path):
     are read by ASE (extxyz, ...).
     """
     import contextlib
+
     from .h5md import H5MDReader, is_h5md
     path = os.fspath(path)
     if not os.path.exists(path):

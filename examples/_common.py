@@ -9,23 +9,28 @@ import time
 
 from chiralgran.results import write_json
 
-FIGURES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "docs", "figures")
+#: default output folder of every script, relative to the working folder; the figures of
+#: docs/ are written with an explicit ``--out docs/figures/...``
+OUT_DIR = "chiralgran_figures"
 
 
-def default_out(name):
-    """Default PNG path of a figure script.
+def default_out(name, ext=".png"):
+    """Default output path of a script: ``chiralgran_figures/<name><ext>`` in the folder it
+    is run from.
 
     Parameters
     ----------
     name : str
         File name without extension, e.g. ``"fig3ab_spin"``.
+    ext : str
+        ``".png"`` (a figure; its JSON goes next to it) or ``".json"``.
 
     Returns
     -------
     str
-        ``docs/figures/<name>.png`` relative to this folder.
+        The relative path.
     """
-    return os.path.join(FIGURES, name + ".png")
+    return os.path.join(OUT_DIR, name + ext)
 
 
 def figure_parser(doc, out, n, n_help="lattice nx = ny"):
@@ -99,6 +104,7 @@ def write_results(out, data, t0):
         ``time.time()`` at the start of the script, for the wall time printed.
     """
     js = os.path.splitext(out)[0] + ".json"
+    os.makedirs(os.path.dirname(os.path.abspath(js)), exist_ok=True)
     write_json(data, js)
     print(f"wrote {out} and {js} ({time.time() - t0:.0f} s)")
 

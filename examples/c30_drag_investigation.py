@@ -16,7 +16,8 @@ phi = 0.92, gamma_d = 1e-3, T_d = 1, dt = 0.01; 4x4 lattice, which is N-independ
   C. rotational drag in both frames: Omega, Ko/G, G1, G2, A, tau0 and the cycle's sliding
      fractions per family against zeta_r, with zeta = 0 and zeta = zeta_r; also at kt = 100.
 
-Prints markdown tables and writes docs/figures/c30_drag_investigation.json.  ~20-40 s on 2 shared cores:
+Prints markdown tables and writes chiralgran_figures/c30_drag_investigation.json (docs:
+``--out docs/figures/c30_drag_investigation.json``).  ~45 s on 2 shared cores (measured 44 s):
 
     nice -n 5 python examples/c30_drag_investigation.py [--n 4] [--relax 10] [--average 10]
 """
@@ -34,10 +35,9 @@ from chiralgran.dynamics import DrivenDynamics
 from chiralgran.measure import ElasticTensor, clone_state, restore_state
 from chiralgran.strain import stress_components
 
-from _common import write_data
+from _common import default_out, write_data
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-OUT = os.path.join(HERE, "..", "docs", "figures", "c30_drag_investigation.json")
+OUT = default_out("c30_drag_investigation", ".json")
 BASE = dict(eps=0.6, kt=10.0, phi=0.92, mu=1.0, zeta=0.0, zeta_r=0.0, angle=0.0,
             amplitude=1e-3, rotational_drag="flow")
 
@@ -162,7 +162,7 @@ def main():
     ap.add_argument("--out", default=OUT)
     args = ap.parse_args()
     t0 = time.time()
-    data = dict(params=vars(args), base_scene=BASE)
+    data = dict(params={k: v for k, v in vars(args).items() if k != "out"}, base_scene=BASE)
     mu_e = BASE["mu"] * (1 - BASE["eps"])
 
     # ---------------------------------------------------------- A. decomposition

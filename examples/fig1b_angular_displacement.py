@@ -1,17 +1,22 @@
 """Angular displacement of the discs of a driven chiral lattice over drive cycles (paper Fig. 1b).
 
-Runs the README scene (16 x 16 triangular lattice, eps = +0.6 and -0.6, oscillatory shear
-gamma_d = 1e-3, T_d = 1) and plots the mean angle against time in drive periods.
+Runs the README scene (16 x 16 triangular lattice, eps = +0.6, -0.6 and 0, oscillatory
+shear gamma_d = 1e-3, T_d = 1) and plots the mean angle against time in drive periods.
+Writes chiralgran_figures/fig1b_angular_displacement.png and .json (the emergent spins)
+in the working folder (docs: ``--out docs/figures/fig1b_angular_displacement.png``).
+~10 s (measured 8 s):
 
-    python examples/fig1b_angular_displacement.py [--out docs/figures/fig1b_angular_displacement.png]
+    python examples/fig1b_angular_displacement.py [--out PNG] [--periods 200]
 """
 import argparse
+import time
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from _common import default_out, save_figure, write_results
 
 import chiralgran as cg
 
@@ -32,12 +37,17 @@ def run(eps, periods=200, warm=100, dt=0.01, n=16):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="docs/figures/fig1b_angular_displacement.png")
+    ap.add_argument("--out", default=default_out("fig1b_angular_displacement"),
+                    help="PNG path (JSON written next to it)")
     ap.add_argument("--periods", type=float, default=200)
     args = ap.parse_args()
+    t0 = time.time()
     fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+    spins = {}
     for eps, c in ((0.6, "tab:blue"), (-0.6, "tab:red"), (0.0, "grey")):
         t, th = run(eps, args.periods)
+        spins[f"{eps:+.1f}"] = {"Omega": th[-1].mean() / t[-1],
+                                "spread": th[-1].std() / t[-1]}
         axes[0].plot(t, th.mean(1), color=c, label=f"eps = {eps:+.1f}")
         axes[1].plot(t[t <= 5], th[t <= 5, 0], color=c)
         print(f"eps={eps:+.1f}: Omega = {th[-1].mean() / t[-1]:+.4e} rad/time "
@@ -48,9 +58,8 @@ def main():
     axes[1].set_xlabel("t / T_d")
     axes[1].set_ylabel("angle of disc 0 (rad)")
     axes[1].set_title("first cycles: ratcheting")
-    fig.tight_layout()
-    fig.savefig(args.out, dpi=120)
-    print("wrote", args.out)
+    save_figure(fig, args.out)
+    write_results(args.out, {"periods": args.periods, "Omega_by_eps": spins}, t0)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ is never reached.
 
 A perfect lattice under the drive stays a Bravais lattice (all discs equivalent), so the
 8x8 default gives the same Omega as any N (checked against 16x16 at one point).  Prints
-the numbers, writes docs/figures/fig3ab_spin.png and .json.  ~1-2 min on one core:
+the numbers, writes chiralgran_figures/fig3ab_spin.png and .json (docs: ``--out
+docs/figures/fig3ab_spin.png``).  ~50 s on one core (measured 47 s):
 
     python examples/fig3ab_spin.py [--n 8] [--equilibrate 200]
 """

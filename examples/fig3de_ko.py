@@ -8,7 +8,8 @@ equilibrate 200 T.  (d) eps = 0 ... 0.9 at phi = 0.92 for kt = 10 and kt = 100; 
 0.905 ... 0.97 at eps = 0.6, kt = 10 and kt = 100.  Points that fail the linearity check
 are drawn hollow and left out of the lines (kt = 10, eps = 0.05 and kt = 100, eps = 0.4;
 steps of 1e-6 give the same Ko elsewhere).  Prints the numbers, writes
-docs/figures/fig3de_ko.png and .json.  ~2.5 min on one core:
+chiralgran_figures/fig3de_ko.png and .json (docs: ``--out docs/figures/fig3de_ko.png``).
+~2 min on one core (measured 106 s):
 
     python examples/fig3de_ko.py [--n 8]
 """

@@ -19,7 +19,8 @@ Printed: the mean normal force per contact of the undeformed lattice (paper ~1.4
 kn (2R - a); per neighbour the cycle-averaged fn, ft and sliding fractions; the changes
 under each strain, with the paper's effective tangential force mu(1-eps) Delta<|fn|> for
 comparison; and the stress of the cycle-averaged forces split into normal and tangential
-parts.  Writes docs/figures/forces_one_cycle.png and .json.  ~10 s:
+parts.  Writes chiralgran_figures/forces_one_cycle.png and .json (docs: ``--out
+docs/figures/forces_one_cycle.png``).  ~5 s (measured 3 s):
 
     python examples/forces_one_cycle.py [--strain 1e-3] [--relax 50]
 """
@@ -35,8 +36,9 @@ from chiralgran.measure import clone_state, restore_state
 from chiralgran.build import lattice_scene
 from chiralgran.results import write_json
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-OUT = os.path.join(HERE, "..", "docs", "figures", "forces_one_cycle.png")
+from _common import default_out
+
+OUT = default_out("forces_one_cycle")
 CASES = (("a", "no deformation", None), ("b", "isotropic compression e0", 0),
          ("c", "pure shear e3", 3))
 
@@ -151,7 +153,8 @@ def main():
     area_per = np.pi * R**2 / args.phi
     a0 = lattice_spacing(args.phi, R)
     f_affine = kn * (2 * R - a0)
-    data = dict(params=vars(args), kn_2R_minus_a=f_affine, cases={})
+    data = dict(params={k: v for k, v in vars(args).items() if k != "out"},
+                kn_2R_minus_a=f_affine, cases={})
     res = {}
     for key, label, mode in CASES:
         restore_state(dyn, S0)
@@ -224,6 +227,7 @@ def main():
     figure(res, order, mu, eps, args, f_affine, args.out)
     data["mean_abs_fn_undeformed"] = base["mean_fn"]
     js = os.path.splitext(args.out)[0] + ".json"
+    os.makedirs(os.path.dirname(os.path.abspath(js)), exist_ok=True)
     write_json(data, js)
     print(f"wrote {args.out} and {js} ({time.time() - t0:.0f} s)")
 

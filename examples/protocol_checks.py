@@ -13,8 +13,8 @@ kt = 10, phi = 0.92, gamma_d = 1e-3, T_d = 1) and prints what stays and what mov
   D. the drive phase at which each step is applied: 0, 1/8, 1/4, 1/2, 3/4 of a period
      (does C30 depend on it?  "C30 (protocol) against one change at a time").
 
-Prints one line per run; writes docs/figures/protocol_checks.json.  About 40 s on one
-core:
+Prints one line per run; writes chiralgran_figures/protocol_checks.json (docs: ``--out
+docs/figures/protocol_checks.json``).  ~15 s on one core (measured 15 s):
 
     nice python examples/protocol_checks.py [--only A|B|C|D]
 """
@@ -26,10 +26,9 @@ import warnings
 from chiralgran.measure import ElasticTensor, _steps_per_period
 from chiralgran.build import lattice_scene
 
-from _common import write_data
+from _common import default_out, write_data
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-OUT = os.path.join(HERE, "..", "docs", "figures", "protocol_checks.json")
+OUT = default_out("protocol_checks", ".json")
 
 
 class PhaseShiftedSteps(ElasticTensor):

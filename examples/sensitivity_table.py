@@ -3,10 +3,11 @@
 Each row changes one thing relative to the base (8x8 lattice, eps = 0.6, kt = 10,
 phi = 0.92, gamma_d = 1e-3, step 1e-5, 4 monotonic steps, relax 50 T, average 50 T,
 equilibrate 200 T).  Prints the markdown table used in docs/validation.md, writes
-docs/figures/sensitivity.json and docs/figures/ko_over_g_vs_kt.png.  ~2 min on 2 cores
-(engine 693b4a4; chiral sense = sign of the trial force):
+sensitivity.json and ko_over_g_vs_kt.png to --out (default chiralgran_figures/ in the
+working folder; docs: ``--out docs/figures``).  ~7 min with 2 workers (measured 406 s)
+(chiral sense = sign of the trial force):
 
-    python examples/sensitivity_table.py [--workers 2]
+    python examples/sensitivity_table.py [--workers 2] [--out docs/figures]
 """
 import argparse
 import json
@@ -16,8 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-OUT = os.path.join(HERE, "..", "docs", "figures")
+OUT = "chiralgran_figures"          # examples/_common.OUT_DIR
 BASE = dict(eps=0.6, kt=10.0, phi=0.92, n=8, step=1e-5, nsteps=4, alternate=False,
             relax=50, average=50, equilibrate=200)
 ROWS = [
@@ -98,17 +98,18 @@ def figure(rows, path):
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default=OUT, help="output folder (default %(default)s)")
     ap.add_argument("--from-json", action="store_true",
-                    help="redraw the table and figure from docs/figures/sensitivity.json")
+                    help="redraw the table and figure from OUT/sensitivity.json")
     a = ap.parse_args()
     if a.from_json:
-        with open(os.path.join(OUT, "sensitivity.json")) as fh:
+        with open(os.path.join(a.out, "sensitivity.json")) as fh:
             rows = json.load(fh)
     else:
         with ProcessPoolExecutor(a.workers) as ex:
             rows = list(ex.map(one, ROWS))
-    os.makedirs(OUT, exist_ok=True)
-    with open(os.path.join(OUT, "sensitivity.json"), "w") as fh:
+    os.makedirs(a.out, exist_ok=True)
+    with open(os.path.join(a.out, "sensitivity.json"), "w") as fh:
         json.dump(rows, fh, indent=1, default=float)
-    figure(rows, os.path.join(OUT, "ko_over_g_vs_kt.png"))
+    figure(rows, os.path.join(a.out, "ko_over_g_vs_kt.png"))
     print(table(rows))

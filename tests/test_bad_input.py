@@ -1,14 +1,15 @@
 """Bad input raises an exception whose message names the problem and the fix."""
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import chiralgran as cg
 from chiralgran.checkpoint import Checkpointer, CheckpointError, load_checkpoint
-from chiralgran.h5md import H5MDWriter, read_h5md
 from chiralgran.checks import check_atoms, check_overlaps
+from chiralgran.h5md import H5MDWriter, read_h5md
 
 
 def lattice(nx=6, ny=6, phi=0.9, **calc):
@@ -150,11 +151,11 @@ INVERTS = "would invert or collapse the box.*smaller step"
 NOT_FINITE = "contains NaN or inf: pass a finite"
 
 
-@pytest.mark.parametrize("kw, msg", [(dict(F=[[-1.0, 0.0], [0.0, 1.0]]), INVERTS),
-                                     (dict(F=[[1.0, 2.0], [1.0, 2.0]]), INVERTS),
-                                     (dict(mode=0, magnitude=-3.0), INVERTS),
-                                     (dict(F=[[np.nan, 0], [0, 1]]), NOT_FINITE),
-                                     (dict(mode=3, magnitude=np.inf), NOT_FINITE)])
+@pytest.mark.parametrize("kw, msg", [({"F": [[-1.0, 0.0], [0.0, 1.0]]}, INVERTS),
+                                     ({"F": [[1.0, 2.0], [1.0, 2.0]]}, INVERTS),
+                                     ({"mode": 0, "magnitude": -3.0}, INVERTS),
+                                     ({"F": [[np.nan, 0], [0, 1]]}, NOT_FINITE),
+                                     ({"mode": 3, "magnitude": np.inf}, NOT_FINITE)])
 def test_bad_strain_step_leaves_the_box(kw, msg):
     dyn = cg.DrivenDynamics(lattice(), 0.01)
     before = dyn.atoms.cell.array.copy()
@@ -198,8 +199,8 @@ def test_dynamics_rejects_initial_overlap():
 def test_bad_checkpoints(tmp_path):
     dyn = cg.DrivenDynamics(lattice(), 0.01)
     path = dyn.checkpoint(tmp_path / "c.ckpt")
-    raw = open(path, "rb").read()
-    open(tmp_path / "t.ckpt", "wb").write(raw[: len(raw) // 2])
+    raw = Path(path).read_bytes()
+    (tmp_path / "t.ckpt").write_bytes(raw[: len(raw) // 2])
     with pytest.raises(CheckpointError, match="truncated or corrupt.*earlier checkpoint"):
         cg.DrivenDynamics.from_checkpoint(tmp_path / "t.ckpt")
     with np.load(path) as z:
@@ -289,11 +290,11 @@ def _edit(old, new):
 
 
 BAD_SCENES = [   # (scene text or bytes, what the one-line message must say)
-    (b"\x89HDF\r\n\x1a\n\x00\xff\xfe garbage", r"scene\.toml is not a TOML scene file: byte \d+ is "
-                                            r"not UTF-8"),
+    (b"\x89HDF\r\n\x1a\n\x00\xff\xfe garbage",
+     r"scene\.toml is not a TOML scene file: byte \d+ is not UTF-8"),
     (_edit("nx = 6\nny = 6", "nx = 100000\nny = 100000"),
-     r"scene\.lattice: nx x ny = 10000000000 discs need about 20 TB of memory, this "
-     r"machine has .* available .*; reduce nx and ny"),
+     (r"scene\.lattice: nx x ny = 10000000000 discs need about 20 TB of memory, this "
+      r"machine has .* available .*; reduce nx and ny")),
     (_edit("nx = 6", "nx = 1e11"), r"scene\.lattice\.nx must be an integer"),
     (_edit("nx = 6", "nx = 100000000000"), r"scene\.lattice: .* discs need about .*reduce nx"),
     (_edit("ny = 6", "ny = 5"), r"scene\.lattice\.ny must be even"),

@@ -8,15 +8,21 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+from h5compare import assert_same_h5
 
 import chiralgran as cg
-from chiralgran.checkpoint import (FORMAT_VERSION, Checkpointer, CheckpointError,
-                                   _engine_state, load_checkpoint)
+from chiralgran.checkpoint import (
+    FORMAT_VERSION,
+    Checkpointer,
+    CheckpointError,
+    _engine_state,
+    load_checkpoint,
+)
 from chiralgran.h5md import H5MDReader, H5MDWriter
-from h5compare import assert_same_h5
 
 BUILD = textwrap.dedent("""
     import numpy as np
@@ -41,7 +47,7 @@ BUILD = textwrap.dedent("""
                                  scheme="verlet-predicted" if kind == "steady" else "verlet")
 """)
 NS = {}
-exec(BUILD, NS)
+exec(BUILD, NS)  # noqa: S102 - the same source is the child script below
 make = NS["make"]
 
 CHILD = BUILD + textwrap.dedent("""
@@ -197,10 +203,10 @@ def test_truncated_checkpoint(ckpt, keep):
 
 
 def test_corrupted_checkpoint(ckpt):
-    raw = bytearray(open(ckpt, "rb").read())
+    raw = bytearray(Path(ckpt).read_bytes())
     mid = len(raw) // 3
     raw[mid:mid + 64] = bytes(64)
-    open(ckpt, "wb").write(bytes(raw))
+    Path(ckpt).write_bytes(bytes(raw))
     with pytest.raises(CheckpointError, match="truncated or corrupt"):
         load_checkpoint(ckpt)
 
@@ -224,7 +230,7 @@ def test_not_a_checkpoint(tmp_path, ckpt):
 def test_crash_during_write_keeps_previous(tmp_path, monkeypatch):
     dyn = make("oscillatory")
     path = dyn.checkpoint(tmp_path / "a.ckpt")
-    before = open(path, "rb").read()
+    before = Path(path).read_bytes()
     dyn.run(10)
 
     def boom(fh, **arrays):
@@ -234,7 +240,7 @@ def test_crash_during_write_keeps_previous(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         dyn.checkpoint(path)
     monkeypatch.undo()
-    assert open(path, "rb").read() == before
+    assert Path(path).read_bytes() == before
     assert os.listdir(tmp_path) == ["a.ckpt"]          # no temporary file left behind
     assert load_checkpoint(path)[0]["dynamics"]["nsteps"] == 0
 

@@ -158,7 +158,7 @@ def test_h5md_frames_survive_sigkill(tmp_path):
     """))
     path = tmp_path / "k.h5"
     proc = subprocess.run([sys.executable, str(script), str(path)], capture_output=True,
-                          timeout=60)
+                          timeout=60, check=False)
     assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
     frames = read_h5md(path)
     assert [f.info["step"] for f in frames] == list(range(0, 57, 7))
@@ -193,7 +193,7 @@ def test_extxyz_roundtrip(tmp_path):
     write_extxyz(tmp_path / "t.extxyz", tiny)
     assert np.array_equal(ase.io.read(tmp_path / "t.extxyz").arrays["angular_velocities"],
                           tiny.arrays["angular_velocities"])
-    assert "Radius" in open(tmp_path / "a.extxyz").readlines()[1]
+    assert "Radius" in (tmp_path / "a.extxyz").read_text().splitlines()[1]
 
 
 def test_extxyz_export_is_atomic(tmp_path, monkeypatch):
@@ -295,6 +295,7 @@ def test_dangle_without_a_previous_frame_says_what_it_draws(tmp_path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     from chiralgran.view import render
     frames = recorded_frames(tmp_path, 40)
     fig, ax = plt.subplots()
@@ -392,8 +393,8 @@ checkpoint_interval = 100
     ('[lattice]\nnx = 4\nny = 4', r"missing key 'scene.lattice.phi'"),
     ('[lattice]\nnx = "4"\nny = 4\nphi = 0.9', r"scene.lattice.nx must be an integer"),
     ('[drive]\ntype = "oscilatory"', r"did you mean 'oscillatory'"),
-    ('[drive]\ntype = "steady"\namplitude = 0.1', r"'scene.drive.amplitude' does not apply "
-                                                  r"to drive type 'steady'.*rate"),
+    ('[drive]\ntype = "steady"\namplitude = 0.1', (r"'scene.drive.amplitude' does not apply "
+                                                  r"to drive type 'steady'.*rate")),
     ('[drive]\ntype = "oscillatory"\namplitude = 0.1', r"missing key 'scene.drive.period'"),
     ('[run]\ndt = 0.01\nsteps = -1', r"scene.run.steps must be >= 0"),
     ('[model]\nrotational_drag = "fluid"', r"scene.model.rotational_drag must be 'flow' .* or 'lab'"),
@@ -449,7 +450,8 @@ def test_cli_run_info_resume_view(tmp_path, capsys):
 def test_cli_blow_up(tmp_path, capsys):
     scene = tmp_path / "scene.toml"
     scene.write_text(SCENE.format(dt=1.5, check="false").replace("phi = 0.93", "phi = 0.95")
-                     .replace("steps = 300", "steps = 5000"))
+                     .replace("steps = 300", "steps = 5000")
+                     .replace("period = 10.0", "period = 15.0"))    # whole steps of dt
     assert cli_data.main(["run", str(scene), "-q"]) == 1
     err = capsys.readouterr().err
     assert "blew up: step" in err and "particles" in err and "last good checkpoint" in err
@@ -488,6 +490,7 @@ def test_scene_loads_act_on_the_discs():
     """[[loads]] become PointLoads: a constant force on one disc of a frictionless,
     undriven lattice changes the total momentum by F t exactly."""
     import tomllib
+
     from chiralgran.scene import build_scene
     data = tomllib.loads("""
 [lattice]

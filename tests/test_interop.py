@@ -5,7 +5,6 @@ import os
 
 import numpy as np
 import pytest
-
 from h5compare import assert_same_gsd
 
 import chiralgran as cg
@@ -13,7 +12,7 @@ from chiralgran import cli
 from chiralgran.h5md import H5MDWriter, read_h5md
 
 gsd_hoomd = pytest.importorskip("gsd.hoomd", reason="GSD needs the gsd package (test extra)")
-from chiralgran.gsd import GSDReader, GSDWriter, read_gsd  # noqa: E402
+from chiralgran.gsd import GSDReader, GSDWriter, read_gsd
 
 
 def driven(n=6, F=None):

@@ -41,7 +41,8 @@ def test_round_trip(tmp_path):
     assert np.allclose(b.get_velocities(), a.get_velocities(), rtol=1e-15, atol=0)
     assert np.array_equal(b.arrays["angular_velocities"], a.arrays["angular_velocities"])
     assert list(b.arrays["lammps_id"]) == list(range(1, 13))
-    text = open(path).read()
+    with open(path) as fh:
+        text = fh.read()
     assert "Atoms # sphere" in text and "xy xz yz" in text
     rows = [line.split() for line in text.split("Atoms # sphere")[1].split("Velocities")[0]
             .splitlines() if line.strip()]
@@ -161,7 +162,7 @@ def test_lammps_reads_the_written_file(tmp_path):
     (tmp_path / "side.py").write_text(LAMMPS_SIDE)
     proc = subprocess.run([exe, str(tmp_path / "side.py"), str(tmp_path / "a.data"),
                            str(tmp_path / "lammps.data")], capture_output=True, text=True,
-                          timeout=120)
+                          timeout=120, check=False)
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     assert got["n"] == len(a)

@@ -13,5 +13,12 @@ from .lammps_data import read_lammps_data, write_lammps_data
 from .lattice import discs, lattice_scene, lattice_spacing, triangular_lattice
 from .relax import relax
 
-__all__ = ["discs", "triangular_lattice", "lattice_spacing", "lattice_scene", "relax",
-           "read_lammps_data", "write_lammps_data"]
+__all__ = [
+           "discs",
+           "lattice_scene",
+           "lattice_spacing",
+           "read_lammps_data",
+           "relax",
+           "triangular_lattice",
+           "write_lammps_data",
+]
