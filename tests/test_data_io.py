@@ -248,6 +248,7 @@ def recorded_frames(tmp_path, steps, interval=20):
 
 def test_view_png_and_gif(tmp_path):
     from chiralgran.view import quantity, save_animation, save_png
+    assert cg.view.save_png is save_png and cg.gsd.read_gsd     # importable from the package
     frames = recorded_frames(tmp_path, 60)
     d = quantity(frames[2], "dangle", frames[1])
     assert np.allclose(d, (frames[2].arrays["angles"] - frames[1].arrays["angles"]) / 1.0)
