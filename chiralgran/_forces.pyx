@@ -13,7 +13,8 @@ from libc.string cimport memset
 from cython.parallel cimport prange, parallel, threadid
 
 from chiralgran._cell cimport G_SIN, drive_g, drive_rates, mat_mul
-from chiralgran._friction cimport ContactParams, ContactOut, contact_law
+from chiralgran._friction cimport (ContactParams, ContactOut, SENSE_FORCE, TRUNC_TOTAL,
+                                   contact_law, contact_law_default)
 from chiralgran._state cimport E_NONE, E_OVERLAP
 
 
@@ -55,10 +56,12 @@ cdef inline int _imidx(int kx, int ky) noexcept nogil:
     return (kx + 1) * 3 + (ky + 1)
 
 
-cdef void _row(Sys* S, int i, double* fb, double* sb, double* rb, double* err) noexcept nogil:
+cdef inline void _row_impl(Sys* S, int i, double* fb, double* sb, double* rb, double* err,
+                           const bint variant) noexcept nogil:
     """All contacts (i, j > i) of row i.  fb: (N, 3) thread buffer [fx, fy, tau];
     sb: [sxx, sxy, syx, syy, energy]; rb: region stress buffer (rows, 4);
-    err: [flag, i, j, overlap]."""
+    err: [flag, i, j, overlap].  ``variant`` is a constant of each caller (_row_default,
+    _row_variant), so the compiler specialises the loop to one contact law."""
     cdef int kk, j, im, mm, off
     cdef double dx, dy, d2, d, nx, ny, tx, ty, rsum, delta, ai, aj, vx, vy, vn, vt, vtc
     cdef double hx, hy, mx, my, dm, vtm, s0, s_trial, fx, fy, ri, rj, sxx, sxy, syx, syy
@@ -116,7 +119,10 @@ cdef void _row(Sys* S, int i, double* fb, double* sb, double* rb, double* err) n
                     s_trial = s0 + S.dt * vt
             else:
                 s_trial = s0
-        contact_law(&S.cp, delta, vn, vt, vtc, s_trial, &co)
+        if variant:
+            contact_law(&S.cp, delta, vn, vt, vtc, s_trial, &co)
+        else:
+            contact_law_default(&S.cp, delta, vn, vt, s_trial, &co)
         if S.stepping:
             S.hist[kk] = co.s_new
             S.state[kk] = 1 if co.sliding == 0 else (2 if co.sliding > 0 else 3)
@@ -159,6 +165,23 @@ cdef void _row(Sys* S, int i, double* fb, double* sb, double* rb, double* err) n
             sb[4] += 0.5 * S.cp.kn * delta * delta
             if S.cp.friction:
                 sb[4] += 0.5 * S.cp.kt * co.s_new * co.s_new
+
+
+cdef void _row_default(Sys* S, int i, double* fb, double* sb, double* rb,
+                       double* err) noexcept nogil:
+    _row_impl(S, i, fb, sb, rb, err, 0)
+
+
+cdef void _row_variant(Sys* S, int i, double* fb, double* sb, double* rb,
+                       double* err) noexcept nogil:
+    _row_impl(S, i, fb, sb, rb, err, 1)
+
+
+cdef void _row(Sys* S, int i, double* fb, double* sb, double* rb, double* err) noexcept nogil:
+    if S.cp.sense_rule == SENSE_FORCE and S.cp.trunc == TRUNC_TOTAL:
+        _row_default(S, i, fb, sb, rb, err)
+    else:
+        _row_variant(S, i, fb, sb, rb, err)
 
 
 cdef void _fill_images(const State* st, Sys* S, int stepping, int predicted) noexcept nogil:

@@ -61,6 +61,35 @@ cdef inline double _sign(double x) noexcept nogil:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
+cdef inline void contact_law_default(const ContactParams* p, double delta, double vn, double vt,
+                                     double s_trial, ContactOut* out) noexcept nogil:
+    """``contact_law`` for the default variant (SENSE_FORCE, TRUNC_TOTAL), without the
+    variant dispatch: the pair loop calls it when the model uses the defaults."""
+    cdef double fn = p.kn * delta - p.zeta_n * vn
+    cdef double ft, fcrit, sense, afn
+    out.fn = fn
+    if p.friction == 0:
+        out.ft = 0.0
+        out.s_new = 0.0
+        out.sliding = 0
+        return
+    ft = -p.kt * s_trial - p.zeta_t * vt
+    sense = _sign(ft)
+    afn = fn if fn >= 0.0 else -fn
+    fcrit = p.mu * (1.0 + p.eps * sense) * afn
+    if ft > fcrit or ft < -fcrit:
+        ft = fcrit if ft > 0.0 else -fcrit
+        out.sliding = <int> sense if sense != 0.0 else 1
+        if p.kt > 0.0:
+            out.s_new = -(ft + p.zeta_t * vt) / p.kt
+        else:
+            out.s_new = 0.0
+    else:
+        out.sliding = 0
+        out.s_new = s_trial
+    out.ft = ft
+
+
 cdef inline double _sense(const ContactParams* p, double f, double vt, double vtc) noexcept nogil:
     """Chiral sense of the sliding threshold for trial force f (see the module docstring)."""
     cdef double v
