@@ -104,24 +104,8 @@ def _loads_from_list(items):
     return [PointLoad(it["indices"], it["force"], it["torque"]) for it in items]
 
 
-# ---------------------------------------------------------------------- engine access
-# needs-engine-api: the only two places of this module that touch ``dyn.engine`` (the
-# state and the three settings a checkpoint must restore); port to the engine's typed
-# get_state()/set_state() interface.
-def _engine_state(dyn):
-    """``(state dict, {"dt", "max_overlap", "time"})`` of the engine of ``dyn``."""
-    eng = dyn.engine
-    return eng.get_state(), {"dt": float(eng.dt), "max_overlap": float(eng.overlap_limit),
-                             "time": float(eng.t)}
-
-
-def _set_engine_state(dyn, state):
-    """Load a checkpointed engine state into ``dyn`` (its atoms are pulled after)."""
-    dyn.engine.set_state(state)
-
-
 # ---------------------------------------------------------------------- writing
-def _meta(dyn, eng, extra):
+def _meta(dyn, extra):
     from . import __version__
     a = dyn.atoms
     return {
@@ -133,8 +117,9 @@ def _meta(dyn, eng, extra):
         "nthreads": int(dyn.calc.nthreads),
         "drive": drive_to_dict(dyn.drive),
         "loads": _loads_to_list(dyn.loads),
-        "dynamics": {"dt": eng["dt"], "scheme": dyn.scheme, "nsteps": int(dyn.nsteps),
-                     "max_overlap": eng["max_overlap"], "time": eng["time"]},
+        "dynamics": {"dt": float(dyn.dt), "scheme": dyn.scheme,
+                     "nsteps": int(dyn.nsteps), "max_overlap": float(dyn.max_overlap),
+                     "time": float(dyn.time)},
         "atoms": {"cell": a.cell.array.tolist(), "pbc": [bool(p) for p in a.pbc],
                   "numbers": np.asarray(a.numbers).tolist()
                   if np.any(a.numbers) else 0},
@@ -148,14 +133,14 @@ def save_checkpoint(path, dyn, extra=None):
     ``extra`` is a JSON-able dict stored with the checkpoint (the CLI keeps its output
     settings there so that ``chiralgran resume`` continues writing the same files).
     """
-    state, eng = _engine_state(dyn)
+    state = dyn.get_state()
     bad = [k for k, v in state.items()
            if isinstance(v, np.ndarray) and v.dtype.kind == "f" and not np.all(np.isfinite(v))]
     if bad:
         from .dynamics import SimulationError
         raise SimulationError(f"step {dyn.nsteps}: refusing to checkpoint a non-finite state "
                               f"({', '.join(bad)}); the previous checkpoint is kept")
-    meta = _meta(dyn, eng, extra)
+    meta = _meta(dyn, extra)
     arrays = {f"state.{k}": np.asarray(v) for k, v in state.items()}
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path = os.fspath(path)
@@ -272,7 +257,7 @@ def load_dynamics(path, cls=None, nthreads=None, **kwargs):
         opts["initial_overlap"] = None      # the state was accepted when it was written
     opts.update(kwargs)
     dyn = cls(atoms, dm["dt"], **opts)
-    _set_engine_state(dyn, st)
+    dyn.set_state(st)
     dyn.nsteps = int(dm["nsteps"])
     dyn._pull()
     dyn.checkpoint_meta = meta

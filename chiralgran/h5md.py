@@ -119,12 +119,6 @@ def is_h5md(path):
         return False
 
 
-# needs-engine-api: the only access of this module to ``dyn.engine`` (the overlap limit is
-# not on the public dynamics API)
-def _overlap_limit(dyn):
-    return float(dyn.engine.overlap_limit)
-
-
 def run_parameters(atoms, dyn=None, n=None):
     """JSON-able parameters of a run: calculator, drive, point loads, dt, scheme, overlap
     limit (what a trajectory records in ``parameters/``)."""
@@ -141,7 +135,7 @@ def run_parameters(atoms, dyn=None, n=None):
             p["drive"] = {"type": type(dyn.drive).__name__}
         p["loads"] = _loads_to_list(dyn.loads)
         p["dynamics"] = {"dt": float(dyn.dt), "scheme": dyn.scheme,
-                         "max_overlap": _overlap_limit(dyn)}
+                         "max_overlap": float(dyn.max_overlap)}
     return p
 
 

@@ -11,11 +11,11 @@ from chiralgran.results import write_json
 
 #: default output folder of every script, relative to the working folder; the figures of
 #: docs/ are written with an explicit ``--out docs/figures/...``
-OUT_DIR = "chiralgran_figures"
+OUT_DIR = "figures"
 
 
 def default_out(name, ext=".png"):
-    """Default output path of a script: ``chiralgran_figures/<name><ext>`` in the folder it
+    """Default output path of a script: ``figures/<name><ext>`` in the folder it
     is run from.
 
     Parameters

@@ -2,7 +2,7 @@
 
 Runs the README scene (16 x 16 triangular lattice, eps = +0.6, -0.6 and 0, oscillatory
 shear gamma_d = 1e-3, T_d = 1) and plots the mean angle against time in drive periods.
-Writes chiralgran_figures/fig1b_angular_displacement.png and .json (the emergent spins)
+Writes figures/fig1b_angular_displacement.png and .json (the emergent spins)
 in the working folder (docs: ``--out docs/figures/fig1b_angular_displacement.png``).
 ~10 s (measured 8 s):
 

@@ -2,7 +2,7 @@
 (eps = 0.6) vs passive (eps = 0) triangular lattice.
 
 Writes fig2b_stress_strain.png and fig2b_moduli.json (the schema of ``chiralgran moduli``'s
-moduli.json, docs/data.md) to --out (default chiralgran_figures/ in the working folder;
+moduli.json, docs/data.md) to --out (default figures/ in the working folder;
 docs: ``--out docs/figures``).  Same scene and protocol as ``chiralgran moduli`` with no
 arguments.  ~20 s (measured 21 s):
 

@@ -13,7 +13,7 @@ kt = 10, phi = 0.92, gamma_d = 1e-3, T_d = 1) and prints what stays and what mov
   D. the drive phase at which each step is applied: 0, 1/8, 1/4, 1/2, 3/4 of a period
      (does C30 depend on it?  "C30 (protocol) against one change at a time").
 
-Prints one line per run; writes chiralgran_figures/protocol_checks.json (docs: ``--out
+Prints one line per run; writes figures/protocol_checks.json (docs: ``--out
 docs/figures/protocol_checks.json``).  ~15 s on one core (measured 15 s):
 
     nice python examples/protocol_checks.py [--only A|B|C|D]
@@ -23,7 +23,7 @@ import os
 import time
 import warnings
 
-from chiralgran.measure import ElasticTensor, _steps_per_period
+from chiralgran.measure import ElasticTensor, steps_per_period
 from chiralgran.build import lattice_scene
 
 from _common import default_out, write_data
@@ -40,7 +40,7 @@ class PhaseShiftedSteps(ElasticTensor):
     phase = 0.0
 
     def _apply_step(self, dyn, mode, magnitude):
-        nsp = _steps_per_period(self.period, self.dt)
+        nsp = steps_per_period(self.period, self.dt)
         k = int(round(self.phase * nsp))
         if k:
             dyn.run(k)

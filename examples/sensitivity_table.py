@@ -3,7 +3,7 @@
 Each row changes one thing relative to the base (8x8 lattice, eps = 0.6, kt = 10,
 phi = 0.92, gamma_d = 1e-3, step 1e-5, 4 monotonic steps, relax 50 T, average 50 T,
 equilibrate 200 T).  Prints the markdown table used in docs/validation.md, writes
-sensitivity.json and ko_over_g_vs_kt.png to --out (default chiralgran_figures/ in the
+sensitivity.json and ko_over_g_vs_kt.png to --out (default figures/ in the
 working folder; docs: ``--out docs/figures``).  ~7 min with 2 workers (measured 406 s)
 (chiral sense = sign of the trial force):
 
@@ -17,7 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-OUT = "chiralgran_figures"          # examples/_common.OUT_DIR
+OUT = "figures"          # examples/_common.OUT_DIR
 BASE = dict(eps=0.6, kt=10.0, phi=0.92, n=8, step=1e-5, nsteps=4, alternate=False,
             relax=50, average=50, equilibrate=200)
 ROWS = [

@@ -19,7 +19,6 @@ from chiralgran.checkpoint import (
     FORMAT_VERSION,
     Checkpointer,
     CheckpointError,
-    _engine_state,
     load_checkpoint,
 )
 from chiralgran.h5md import H5MDReader, H5MDWriter
@@ -72,7 +71,7 @@ ENV = dict(os.environ, CHIRALGRAN_NUM_THREADS="1", OMP_NUM_THREADS="1")
 
 
 def _state_equal(a, b):
-    sa, sb = _engine_state(a)[0], _engine_state(b)[0]
+    sa, sb = a.get_state(), b.get_state()
     assert sa.keys() == sb.keys()
     for k in sa:
         if isinstance(sa[k], np.ndarray):
@@ -270,7 +269,7 @@ def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path)
         path = save_checkpoint(tmp_path / f"{frame}.ckpt", dyn)
         back = load_dynamics(path)
         assert back.calc.parameters["rotational_drag"] == frame
-        assert bool(_engine_state(back)[0]["rdrag_flow"]) == (frame == "flow")
+        assert bool(back.get_state()["rdrag_flow"]) == (frame == "flow")
         dyn.run(30)
         back.run(30)
         _state_equal(dyn, back)
@@ -288,7 +287,7 @@ def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path)
         np.savez(fh, **data)
     back = load_dynamics(old)
     assert back.calc.parameters["rotational_drag"] == "lab"
-    assert not _engine_state(back)[0]["rdrag_flow"]
+    assert not back.get_state()["rdrag_flow"]
     ref = load_dynamics(tmp_path / "lab.ckpt")
     back.run(30)
     ref.run(30)
