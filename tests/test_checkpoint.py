@@ -161,7 +161,9 @@ def test_killed_by_parent_mid_run(tmp_path):
         deadline = time.time() + 30
         while not ckpt.exists() and time.time() < deadline:
             time.sleep(0.01)
-        time.sleep(random.uniform(0.2, 0.6))
+        seed = random.SystemRandom().randrange(2**32)
+        print(f"SIGKILL after random.Random({seed}).uniform(0.2, 0.6) s")   # to reproduce
+        time.sleep(random.Random(seed).uniform(0.2, 0.6))
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
