@@ -295,7 +295,8 @@ def test_cli_moduli_rotational_drag(tmp_path, capsys):
     for frame in ("flow", "lab"):
         args = ["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "30", "--relax", "2",
                 "--average", "4", "--nsteps", "2", "--modes", "0", "--zeta-r", "5",
-                "--rotational-drag", frame, "--no-passive", "--quiet", "--out", str(tmp_path)]
+                "--rotational-drag", frame, "--no-passive", "--quiet", "--out", str(tmp_path),
+                "--overwrite"]
         assert main(args + ["--json"]) == 0
         d = json.loads(capsys.readouterr().out)
         assert d["parameters"]["rotational_drag"] == frame
@@ -430,7 +431,7 @@ def test_cli_moduli_sense_reaches_the_model(tmp_path, capsys):
     0.414 to ~0.21 (docs/validation.md, 'Why Ko/G differs from 0.4')."""
     args = ["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "100", "--relax", "10",
             "--average", "10", "--nsteps", "2", "--modes", "23", "--no-passive", "--quiet",
-            "--no-figure", "--out", str(tmp_path)]
+            "--no-figure", "--out", str(tmp_path), "--overwrite"]
     out = {}
     for sense in ("force", "velocity"):
         assert main(args + ["--sense", sense, "--json"]) == 0
