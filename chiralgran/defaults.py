@@ -13,7 +13,7 @@ import numpy as np
 
 __all__ = ["MODEL", "ROTATIONAL_DRAG_FRAMES", "SENSE_RULES", "TRUNCATIONS", "INERTIA_FACTOR",
            "disc_inertia", "TIMESTEP_WARN_FRACTION", "TIMESTEP_RAISE_FACTOR", "MAX_OVERLAP",
-           "INITIAL_OVERLAP", "DENSITY", "RADIUS", "MODULI_SCENE"]
+           "INITIAL_OVERLAP", "MIN_STEPS_PER_PERIOD", "DENSITY", "RADIUS", "MODULI_SCENE"]
 
 #: frames of the rotational substrate drag (docs/model.md, "Substrate drag")
 ROTATIONAL_DRAG_FRAMES = ("flow", "lab")
@@ -54,6 +54,10 @@ TIMESTEP_WARN_FRACTION = 0.5
 #: dt above this factor x the estimate is refused: the smallest measured limit (dense
 #: lattice, verlet-predicted, kt/kn = 100) is 1.24 x the estimate (docs/performance.md)
 TIMESTEP_RAISE_FACTOR = 1.2
+
+#: a periodic drive needs at least this many time steps per period (the scene files also
+#: ask for a whole number of steps per period, which the period averages need)
+MIN_STEPS_PER_PERIOD = 4
 
 #: the dynamics stops when an overlap exceeds this fraction of the smaller radius
 MAX_OVERLAP = 1.0

@@ -120,6 +120,15 @@ def _check_periodic_xy(atoms, name):
             "or use BoundaryShear for wall-driven shear")
 
 
+def _check_amplitude(name, amplitude):
+    if not np.isfinite(amplitude):
+        raise ValueError(f"drive amplitude must be finite, got {amplitude!r}")
+    if amplitude < 0:
+        raise ValueError(f"{name} amplitude must be >= 0, got {amplitude!r}: a negative "
+                         "amplitude is the same drive half a period later; pass phase=pi "
+                         "(OscillatoryShear) instead")
+
+
 class OscillatoryShear(Drive):
     """Uniform oscillatory simple shear by SLLOD (SM Eq. sllod_osc).
 
@@ -141,6 +150,7 @@ class OscillatoryShear(Drive):
     def __init__(self, amplitude: float = 1e-3, period: float = 1.0, phase: float = 0.0):
         if not period > 0:
             raise ValueError(f"period must be > 0, got {period!r}")
+        _check_amplitude("OscillatoryShear", amplitude)
         super().__init__("sin", amplitude, 2 * np.pi / period, phase)
         self.period = float(period)
 
@@ -192,6 +202,7 @@ class BoundaryShear(Drive):
                  thickness: float | None = None):
         if not period > 0:
             raise ValueError(f"period must be > 0, got {period!r}")
+        _check_amplitude("BoundaryShear", amplitude)
         super().__init__("sin", amplitude, 2 * np.pi / period, 0.0)
         self.period = float(period)
         self.thickness = thickness

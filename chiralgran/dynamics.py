@@ -16,8 +16,8 @@ from . import theory
 from ._engine import ERR_NONFINITE, ERR_OVERLAP, Evaluation
 from .calculator import ChiralGranular
 from .checks import check_overlaps
-from .defaults import (INITIAL_OVERLAP, MAX_OVERLAP, TIMESTEP_RAISE_FACTOR,
-                       TIMESTEP_WARN_FRACTION, disc_inertia)
+from .defaults import (INITIAL_OVERLAP, MAX_OVERLAP, MIN_STEPS_PER_PERIOD,
+                       TIMESTEP_RAISE_FACTOR, TIMESTEP_WARN_FRACTION, disc_inertia)
 from .drives import Drive, NoDrive
 from .strain import deformation_gradient
 
@@ -183,6 +183,16 @@ class DrivenDynamics(MolecularDynamics):
         if not isinstance(self.drive, Drive):
             raise TypeError(f"drive must be a chiralgran Drive, got {type(drive).__name__}")
         self.drive.check(atoms)
+        if not (np.isfinite(max_overlap) and max_overlap > 0):
+            raise ValueError(f"max_overlap must be finite and > 0 (a fraction of the smaller "
+                             f"radius), got {max_overlap!r}")
+        period = getattr(self.drive, "period", None)
+        if period is not None and period / timestep < MIN_STEPS_PER_PERIOD:
+            raise ValueError(
+                f"the drive period {period:g} is only {period / timestep:.3g} time steps of "
+                f"{timestep:g}: the drive is not resolved; use dt <= "
+                f"{period / MIN_STEPS_PER_PERIOD:.3g} (at least {MIN_STEPS_PER_PERIOD} steps "
+                "per period)")
         if initial_overlap is not None:
             check_overlaps(atoms, initial_overlap)
         self.loads = list(loads or [])

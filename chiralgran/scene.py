@@ -10,7 +10,8 @@ from __future__ import annotations
 import difflib
 import os
 
-from .defaults import MODEL, ROTATIONAL_DRAG_FRAMES, SENSE_RULES, TRUNCATIONS
+from .defaults import (MIN_STEPS_PER_PERIOD, MODEL, ROTATIONAL_DRAG_FRAMES, SENSE_RULES,
+                       TRUNCATIONS)
 
 try:                                    # Python >= 3.11
     import tomllib
@@ -168,8 +169,6 @@ def parse_scene(data, base_dir="."):
 BYTES_PER_DISC = 2000
 #: the engine indexes discs with 32-bit integers
 MAX_DISCS = 2**31 - 1
-#: fewest time steps a drive period may span
-MIN_STEPS_PER_PERIOD = 4
 
 
 def _available_memory():

@@ -66,28 +66,22 @@ def quantity(atoms, name, prev=None):
 
 def _periodic_copies(atoms):
     """Centres (wrapped into the cell) plus images of discs that cross the boundary."""
-    H = atoms.cell.array[:2, :2]            # rows = cell vectors
-    pos = atoms.positions[:, :2]
+    from .cell import Cell
+    cell = Cell.from_atoms(atoms)
     r = np.asarray(atoms.arrays["radii"], float)
-    pbc = atoms.pbc[:2]
-    frac = np.linalg.solve(H.T, pos.T).T
-    for ax in range(2):
-        if pbc[ax]:
-            frac[:, ax] -= np.floor(frac[:, ax])
+    frac = cell.fractional(cell.wrap(atoms.positions[:, :2]))
     # reach of a radius in fractional units along each axis
-    widths = np.abs(np.linalg.det(H)) / np.linalg.norm(H[::-1], axis=1)
-    reach = r[:, None] / widths[None, :]
-    idx, centres = [np.arange(len(pos))], [frac @ H]
+    reach = r[:, None] / cell.widths[None, :]
+    idx, centres = [np.arange(len(r))], [cell.cartesian(frac)]
     for sx in (-1, 0, 1):
         for sy in (-1, 0, 1):
-            if (sx, sy) == (0, 0) or (sx and not pbc[0]) or (sy and not pbc[1]):
+            if (sx, sy) == (0, 0) or (sx and not cell.pbc[0]) or (sy and not cell.pbc[1]):
                 continue
-            shift = np.array([sx, sy], float)
-            f2 = frac + shift
+            f2 = frac + np.array([sx, sy], float)
             near = np.all((f2 > -reach) & (f2 < 1 + reach), axis=1)
             if near.any():
                 idx.append(np.flatnonzero(near))
-                centres.append(f2[near] @ H)
+                centres.append(cell.cartesian(f2[near]))
     idx = np.concatenate(idx)
     return np.concatenate(centres), r[idx], idx
 

@@ -363,3 +363,18 @@ def test_timestep_warning_is_one_line_naming_the_key(tmp_path, capsys):
     err = capsys.readouterr().err
     assert re.fullmatch(r"chiralgran: warning: scene\.run\.dt: timestep 0\.1 is above half "
                         r"the stability estimate [^\n]*\n", err), err
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda a: cg.DrivenDynamics(a, 0.01, max_overlap=0.0), "max_overlap must be finite and > 0"),
+    (lambda a: cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(-1e-3, 1.0)),
+     "amplitude must be >= 0.*phase=pi"),
+    (lambda a: cg.DrivenDynamics(a, 0.01, drive=cg.OscillatoryShear(1e-3, 0.025)),
+     "only 2.5 time steps.*use dt <= 0.00625"),
+])
+def test_dynamics_refuses_bad_drive_and_limits(make, match):
+    """The Python API refuses what the scene files refuse: a non-positive overlap limit, a
+    negative drive amplitude (say what it means), a period of a few steps."""
+    atoms = cg.build.lattice_scene(4, 4)
+    with pytest.raises(ValueError, match=match):
+        make(atoms)
