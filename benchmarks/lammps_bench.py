@@ -291,7 +291,6 @@ def _run_here(n, steps, warmup=200, dt=0.01, kn=1.0, zeta_n=1.0, kt=10.0, zeta_t
     v = lmp.numpy.extract_atom("v")[:natoms]
     m = lmp.numpy.extract_atom("rmass")[:natoms]
     px, py = float(np.sum(m * v[:, 0])), float(np.sum(m * v[:, 1]))
-    t_total = (warmup + steps) * dt
     xy = float(lmp.extract_box()[2])
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     res = {

@@ -16,7 +16,8 @@ both schemes.
   run stops with SimulationError (non-finite state or overlap > 1 radius) or the peculiar
   speed ends above 0.01 (stable runs: ~1e-5).
 * collision: two equal discs (R = 1), oblique impact (normal speed 0.1, tangential 0.1,
-  spins 0), mu = 1000 (the contact sticks) - unstable if the run errors or the kinetic energy after separation exceeds
+  spins 0), mu = 1000 (the contact sticks) - unstable if the run errors or the kinetic
+  energy after separation exceeds
   the energy before (the model only dissipates).
 
 Bisection on dt in [0.3, 3] x estimate to 0.5 %, assuming one stable/unstable boundary.

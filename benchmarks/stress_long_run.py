@@ -2,7 +2,8 @@
 """10^6 steps of a driven chiral lattice: total (peculiar) momentum does not drift,
 energy bounded.
 
-8 x 8 triangular lattice, phi = 0.92, positions perturbed by 0.02, paper contact law (kt = 100, eps = 0.6), dt = 0.01,
+8 x 8 triangular lattice, phi = 0.92, positions perturbed by 0.02, paper contact law
+(kt = 100, eps = 0.6), dt = 0.01,
 oscillatory shear amplitude 0.01, period 1 (10^4 periods).  Sampled every 10^4 steps.
     python benchmarks/stress_long_run.py          # ~30 s
 """
@@ -37,7 +38,8 @@ sys.exit(finish("long_run", dict(
     energy_first_half_max=float(E[:half].max()), energy_second_half_max=float(E[half:].max()),
     energy_min=float(E.min()), max_overlap_over_R=float(max(OV)),
     mean_spin_last=float(SPIN[-1]), list_builds=int(eng.nbuilds)), {
-    "total peculiar momentum stays at round-off (< 1e-10 x sum m|v|)": np.abs(P).max() < 1e-10 * pscale,
+    "total peculiar momentum stays at round-off (< 1e-10 x sum m|v|)":
+        np.abs(P).max() < 1e-10 * pscale,
     "energy bounded: 2nd-half max <= 1.5 x 1st-half max":
         E[half:].max() <= 1.5 * E[:half].max(),
     "max overlap < 0.1 R": max(OV) < 0.1,

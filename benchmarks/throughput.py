@@ -232,16 +232,21 @@ def report(data):
         c = best.get(("chiralgran", n, 1, "default"))
         l = best.get(("lammps", n, 1, "default"))
         c2 = best.get(("chiralgran", n, 2, "default"))
-        f = lambda x, k, fmt: format(x[k], fmt) if x else "-"
+        def f(x, k, fmt):
+            return format(x[k], fmt) if x else "-"
         rw = f"{l['us'] / c['us']:.2f}" if (c and l) else "-"
         rc = f"{l['us_cpu'] / c['us_cpu']:.2f}" if (c and l) else "-"
         so = f"{c['us'] / c2['us']:.2f}" if (c and c2) else "-"
-        ld = f"{min(q['loadavg'] for q in rows if q['engine'] == 'chiralgran' and q['n'] == n and q['nthreads'] == 2):.1f}" if c2 else "-"
+        loads2 = [q["loadavg"] for q in rows if q["engine"] == "chiralgran" and q["n"] == n
+                  and q["nthreads"] == 2]
+        ld = f"{min(loads2):.1f}" if c2 else "-"
         lines.append(f"{n:>6} | {f(c, 'us', '8.4f')} {f(c, 'us_cpu', '7.4f')} | "
                      f"{f(l, 'us', '8.4f')} {f(l, 'us_cpu', '7.4f')} | {rw:>11} {rc:>10} | "
                      f"{f(c2, 'us', '8.4f')} {so:>6} {ld:>5} | "
-                     f"{f(c, 'peak_rss_per_particle', '8.0f')} {f(l, 'peak_rss_per_particle', '9.0f')} "
-                     f"{f(c, 'delta_rss_per_particle', '9.0f')} {f(l, 'delta_rss_per_particle', '10.0f')}")
+                     f"{f(c, 'peak_rss_per_particle', '8.0f')} "
+                     f"{f(l, 'peak_rss_per_particle', '9.0f')} "
+                     f"{f(c, 'delta_rss_per_particle', '9.0f')} "
+                     f"{f(l, 'delta_rss_per_particle', '10.0f')}")
     var = [k for k in best if k[0] == "chiralgran" and k[3] != "default"]
     if var:
         lines.append("")
@@ -253,7 +258,8 @@ def report(data):
                 if v == "default" or ("chiralgran", n, 1, v) not in best:
                     continue
                 r = best[("chiralgran", n, 1, v)]
-                lines.append(f"    {v:<30} {r['us_cpu']:.4f}  ({r['us_cpu'] / base['us_cpu']:.2f} x default)")
+                lines.append(f"    {v:<30} {r['us_cpu']:.4f}  "
+                             f"({r['us_cpu'] / base['us_cpu']:.2f} x default)")
     if data.get("overhead"):
         o = data["overhead"]
         lines.append("")

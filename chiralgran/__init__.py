@@ -16,7 +16,8 @@ from .dynamics import Contacts, DrivenDynamics, PointLoad, SimulationError, Time
 
 __version__ = "0.1.0"
 
-__all__ = ["analysis", "build", "checks", "defaults", "measure", "observe", "strain", "theory",
+__all__ = ["analysis", "build", "checkpoint", "checks", "defaults", "export", "gsd", "h5md",
+           "measure", "observe", "strain", "theory", "view",
            "ChiralGranular", "Cell", "Drive", "NoDrive", "OscillatoryShear", "SteadyShear",
            "BoundaryShear", "DrivenDynamics", "Contacts", "PointLoad", "SimulationError",
            "TimestepWarning", "__version__"]

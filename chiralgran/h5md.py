@@ -336,7 +336,8 @@ class H5MDWriter:
         have = set(f["observables"].keys()) if "observables" in f else set()
         missing = set(self.observables) - have
         if missing:
-            warnings.warn(f"{self.path} has no observables {sorted(missing)}; not written")
+            warnings.warn(f"{self.path} has no observables {sorted(missing)}; not written",
+                          stacklevel=2)
         self.observables = {k: v for k, v in self.observables.items() if k in have}
         # series in the file that this writer does not compute get NaN, to stay aligned
         self._obs_nan = sorted(have - set(self.observables))

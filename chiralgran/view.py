@@ -283,7 +283,8 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, before=None, prog
         kw.setdefault("vmax", m)
     else:
         kw.setdefault("vmin", float(vals.min()))
-        kw.setdefault("vmax", float(vals.max()) if vals.max() > vals.min() else float(vals.min()) + 1)
+        kw.setdefault("vmax", float(vals.max()) if vals.max() > vals.min()
+                      else float(vals.min()) + 1)
     fig, ax = plt.subplots(figsize=(6, 6))
     cmap = kw.pop("cmap", None) or ("coolwarm" if color in _DIVERGING else "viridis")
     sm = plt.cm.ScalarMappable(norm=matplotlib.colors.Normalize(kw["vmin"], kw["vmax"]),

@@ -22,7 +22,6 @@ Prints markdown tables and writes figures/c30_drag_investigation.json (docs:
     nice -n 5 python examples/c30_drag_investigation.py [--n 4] [--relax 10] [--average 10]
 """
 import argparse
-import os
 import time
 import warnings
 

@@ -58,7 +58,8 @@ def record_cycle(dyn, centre, nsp):
         sel = np.nonzero(on & ((ii == centre) | (jj == centre)))[0]
         for k in sel:
             j = int(jj[k] if ii[k] == centre else ii[k])
-            d = dyn.atoms.positions[:, :2][centre] - dyn.atoms.positions[:, :2][j]          # r_c - r_j, minimum image
+            pos = dyn.atoms.positions[:, :2]
+            d = pos[centre] - pos[j]          # r_c - r_j, minimum image
             f = d @ Hinv.T
             d = (f - np.round(f)) @ H.T
             rec["nb"].setdefault(j, []).append((dyn.time, fn[k], ft[k], int(st[k]), d[0], d[1]))

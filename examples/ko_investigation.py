@@ -42,7 +42,6 @@ Usage (every row of the table in docs/validation.md; ~30 s per command on 2 core
 """
 import argparse
 import json
-import os
 import warnings
 
 import numpy as np

@@ -19,7 +19,6 @@ docs/figures/protocol_checks.json``).  ~15 s on one core (measured 15 s):
     nice python examples/protocol_checks.py [--only A|B|C|D]
 """
 import argparse
-import os
 import time
 import warnings
 

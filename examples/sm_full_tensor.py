@@ -16,7 +16,8 @@ reports for each (docs/validation.md compares):
 
 Also a sweep of zeta_r (0, 1, 3, 10, 30, 100) in both frames (zeta = 0, since translational
 drag relative to the streaming velocity does nothing to a perfect lattice) on a small
-lattice, and a check that the small lattice reproduces case (i) of the large one.  Prints the tensors as markdown
+lattice, and a check that the small lattice reproduces case (i) of the large one.  Prints
+the tensors as markdown
 tables, writes figures/sm_full_tensor.png and .json (docs: ``--out
 docs/figures/sm_full_tensor.png``).  ~3.5 min on one core (measured 215 s):
 

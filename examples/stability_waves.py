@@ -131,7 +131,7 @@ def plot(path, out, series):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-    for j, (label, (rms, amp)) in enumerate(series.items()):
+    for j, (label, (rms, _amp)) in enumerate(series.items()):
         sc = out["scenes"][label]
         ax[0].semilogy(np.arange(1, len(rms) + 1), rms, color=f"C{j}",
                        label=f"{label}: Delta = {sc['Delta']:+.2f}, Ko/G = {sc['Ko_over_G']:.2f}")

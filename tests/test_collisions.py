@@ -517,7 +517,10 @@ def shifted_collisions(dt, scheme, zeta_n, ncopies=8, T=12.0):
     return np.column_stack([eng.vel, eng.omega * eng.radius]).reshape(ncopies, 6)
 
 
-def collision_order(scheme, zeta_n, dts=0.01 / 2.0 ** np.arange(4)):
+DTS = 0.01 / 2.0 ** np.arange(4)
+
+
+def collision_order(scheme, zeta_n, dts=DTS):
     ref = shifted_collisions(dts[-1] / 16, scheme, zeta_n)[0]
     err = [np.sqrt(np.mean(np.sum((shifted_collisions(dt, scheme, zeta_n) - ref) ** 2, 1)))
            / np.linalg.norm(ref) for dt in dts]

@@ -179,7 +179,8 @@ def test_extxyz_roundtrip(tmp_path):
     b = back[-1]
     # full precision: every double comes back bit for bit
     for key in ("radii", "angles", "angular_velocities", "torques"):
-        assert np.array_equal(b.arrays[key], dyn.atoms.arrays.get(key, dyn.atoms.calc.results.get(key))), key
+        ref = dyn.atoms.arrays.get(key, dyn.atoms.calc.results.get(key))
+        assert np.array_equal(b.arrays[key], ref), key
     assert np.array_equal(b.arrays["Radius"], dyn.atoms.arrays["radii"])
     assert np.array_equal(b.arrays["Spin"], dyn.atoms.arrays["angular_velocities"])
     assert np.array_equal(b.positions, dyn.atoms.positions)
@@ -398,7 +399,8 @@ checkpoint_interval = 100
                                                   r"to drive type 'steady'.*rate")),
     ('[drive]\ntype = "oscillatory"\namplitude = 0.1', r"missing key 'scene.drive.period'"),
     ('[run]\ndt = 0.01\nsteps = -1', r"scene.run.steps must be >= 0"),
-    ('[model]\nrotational_drag = "fluid"', r"scene.model.rotational_drag must be 'flow' .* or 'lab'"),
+    ('[model]\nrotational_drag = "fluid"',
+     r"scene.model.rotational_drag must be 'flow' .* or 'lab'"),
     ('[[loads]]\nforce = [1.0, 0.0]', r"missing key 'scene.loads\[0\].indices'"),
     ('[[loads]]\nindices = [0]\nforse = [1.0, 0.0]',
      r"unknown key 'scene.loads\[0\].forse' \(did you mean 'force'\?\)"),

@@ -12,7 +12,7 @@ from chiralgran import cli
 from chiralgran.h5md import H5MDWriter, read_h5md
 
 gsd_hoomd = pytest.importorskip("gsd.hoomd", reason="GSD needs the gsd package (test extra)")
-from chiralgran.gsd import GSDReader, GSDWriter, read_gsd
+from chiralgran.gsd import GSDReader, GSDWriter, read_gsd  # noqa: E402
 
 
 def driven(n=6, F=None):

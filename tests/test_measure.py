@@ -183,7 +183,7 @@ def test_frictionless_lattice_matches_affine_theory():
     assert static[3, 3] == pytest.approx(G, rel=1e-6)
     assert static[0, 0] == pytest.approx(triangular_B(1.0, 1.0, phi), rel=1e-6)
     et = ElasticTensor(**dict(FAST, equilibrate=20)).compute(atoms)
-    m, e = et.moduli, et.moduli_err
+    m = et.moduli
     assert abs(m["Ko"]) < 1e-6 * G
     assert abs(m["Ke"]) < 1e-6 * G
     # drive amplitude 1e-3 changes the time-averaged moduli at second order only
@@ -225,7 +225,7 @@ def test_chiral_lattice_has_odd_modulus(chiral):
     with pytest.raises(AttributeError):
         chiral.mean_fn = 0.0
     with pytest.raises(RuntimeError):
-        ElasticTensor().mean_fn
+        ElasticTensor().mean_fn  # noqa: B018 - the property raises before compute()
 
 
 def test_headline_Ko_over_G_and_isotropic_shear():

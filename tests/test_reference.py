@@ -67,7 +67,8 @@ def dynamics(case, scheme, warm=30, seed=1, **model):
 def close(a, b, scale, what, rtol=RTOL):
     a, b = np.asarray(a, float), np.asarray(b, float)
     err = float(np.max(np.abs(a - b))) if a.size else 0.0
-    assert err <= rtol * scale, f"{what}: max |engine - reference| = {err:.3e} > {rtol:g} x {scale:.3e}"
+    assert err <= rtol * scale, \
+        f"{what}: max |engine - reference| = {err:.3e} > {rtol:g} x {scale:.3e}"
 
 
 def scale(x):
@@ -101,7 +102,8 @@ def test_step_matches_reference(scheme, case, variant):
     # all kinds of closed contacts are present: sticking (1), sliding sense +1 (2), -1 (3)
     codes = np.array([c for _, c, _, _ in engine_contacts(eng).values()])
     for code in (1, 2, 3):
-        assert np.sum(codes == code) >= 5, f"too few contacts with state {code}: {np.bincount(codes)}"
+        assert np.sum(codes == code) >= 5, \
+            f"too few contacts with state {code}: {np.bincount(codes)}"
     # rebuild (wrap) now so that no particle is wrapped inside the compared step (wrapping
     # mid-step is tested separately below); the history is carried over by the rebuild
     eng.rebuild_list()
@@ -272,7 +274,7 @@ def test_newton_third_law_and_angular_momentum(scheme):
     isolated system is conserved)."""
     atoms, dyn = dynamics("plain", scheme)
     eng = view(dyn)
-    f, tau = eng.forces, eng.torques
+    f = eng.forces
     assert np.max(np.abs(f.sum(0))) <= 1e-14 * np.abs(f).sum()
     code, ev = eng.evaluation(stress=True)
     assert code == 0

@@ -124,7 +124,8 @@ def test_too_large_timestep_blows_up_and_is_caught(scheme):
     dyn = cg.DrivenDynamics(atoms, 0.2, drive=cg.OscillatoryShear(1e-3, 1.0), scheme=scheme,
                             check_timestep=False)
     with pytest.raises(SimulationError, match=r"step \d+: (overlap .* between particles \d+ "
-                                              r"and \d+|non-finite velocity or spin of particle \d+)"):
+                                              r"and \d+|non-finite velocity or spin of "
+                                              r"particle \d+)"):
         dyn.run(5000)
     assert dyn.nsteps < 5000
 

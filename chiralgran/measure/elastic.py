@@ -485,8 +485,8 @@ class ElasticTensor:
     def bond_step(self):
         """Largest relative displacement of two contacting centres caused by one strain
         step, ~ step * bond / 2 (pure shears and rotation; dilation gives step*bond/2 too)."""
-        return 0.5 * abs(self.step) * np.max(np.abs(np.diff(np.concatenate([[0.0], self.levels])))) \
-            * self._bond
+        jumps = np.abs(np.diff(np.concatenate([[0.0], self.levels])))
+        return 0.5 * abs(self.step) * np.max(jumps) * self._bond
 
     @property
     def linear(self):
