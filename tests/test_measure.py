@@ -183,7 +183,7 @@ def test_frictionless_lattice_matches_affine_theory():
     assert static[3, 3] == pytest.approx(G, rel=1e-6)
     assert static[0, 0] == pytest.approx(triangular_B(1.0, 1.0, phi), rel=1e-6)
     et = ElasticTensor(**dict(FAST, equilibrate=20)).compute(atoms)
-    m, e = et.moduli, et.moduli_err
+    m = et.moduli
     assert abs(m["Ko"]) < 1e-6 * G
     assert abs(m["Ke"]) < 1e-6 * G
     # drive amplitude 1e-3 changes the time-averaged moduli at second order only
@@ -225,7 +225,7 @@ def test_chiral_lattice_has_odd_modulus(chiral):
     with pytest.raises(AttributeError):
         chiral.mean_fn = 0.0
     with pytest.raises(RuntimeError):
-        ElasticTensor().mean_fn
+        ElasticTensor().mean_fn  # noqa: B018 - the property raises before compute()
 
 
 def test_headline_Ko_over_G_and_isotropic_shear():
@@ -295,7 +295,8 @@ def test_cli_moduli_rotational_drag(tmp_path, capsys):
     for frame in ("flow", "lab"):
         args = ["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "30", "--relax", "2",
                 "--average", "4", "--nsteps", "2", "--modes", "0", "--zeta-r", "5",
-                "--rotational-drag", frame, "--no-passive", "--quiet", "--out", str(tmp_path)]
+                "--rotational-drag", frame, "--no-passive", "--quiet", "--out", str(tmp_path),
+                "--overwrite"]
         assert main(args + ["--json"]) == 0
         d = json.loads(capsys.readouterr().out)
         assert d["parameters"]["rotational_drag"] == frame
@@ -430,7 +431,7 @@ def test_cli_moduli_sense_reaches_the_model(tmp_path, capsys):
     0.414 to ~0.21 (docs/validation.md, 'Why Ko/G differs from 0.4')."""
     args = ["moduli", "--nx", "4", "--ny", "4", "--equilibrate", "100", "--relax", "10",
             "--average", "10", "--nsteps", "2", "--modes", "23", "--no-passive", "--quiet",
-            "--no-figure", "--out", str(tmp_path)]
+            "--no-figure", "--out", str(tmp_path), "--overwrite"]
     out = {}
     for sense in ("force", "velocity"):
         assert main(args + ["--sense", sense, "--json"]) == 0
