@@ -55,9 +55,9 @@ def test_region_tensors_recombine_to_the_cell_tensor(chiral):
 def test_frictionless_slab_has_affine_G_and_no_Ko_in_every_slab():
     """Frictionless discs (mu = 0) on a Bravais lattice respond affinely: every slab,
     the edge slabs included (walls left out of them), has the static G of the periodic
-    lattice to 0.2 %, and Ko = 0 (below 1e-4 G; measured 3e-6 G).  Counting the wall row in the edge slab would lower its
-    G by 13 % (the walls have no wall-wall bonds and half their contacts): that is why the
-    walls are in no slab."""
+    lattice to 0.2 %, and Ko = 0 (below 1e-4 G; measured 3e-6 G).  Counting the wall row
+    in the edge slab would lower its G by 13 % (the walls have no wall-wall bonds and half
+    their contacts): that is why the walls are in no slab."""
     et, share = _slab_tensor(0.0, mu=0.0)
     C0 = static_elastic_tensor(cg.build.lattice_scene(6, 20, eps=0.0, mu=0.0))
     Cr = et.C_regions
