@@ -198,7 +198,10 @@ class ElasticTensor:
                 self._apply_step(dyn, mode, (lev - cur) * self.step)
                 cur = lev
             if self.relax:
-                self._window(dyn, avg, nsp, self.relax, bar)
+                # relaxation: nothing is recorded, so no stress is accumulated either
+                dyn.run(nsp * self.relax)
+                if bar is not None:
+                    bar.update(self.relax)
             s, r, w = self._window(dyn, avg, nsp, self.average, bar)
             res.append(s)
             regs.append(r)
