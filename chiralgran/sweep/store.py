@@ -1,0 +1,321 @@
+"""The results store of a sweep: one HDF5 file, one row per point.
+
+Layout (format ``chiralgran-sweep`` 1)::
+
+    /            attrs: format, format_version, n_rows, sweep (JSON of the last sweep),
+                        written_by (chiralgran version), updated (UTC ISO 8601)
+    /params/NAME     (n_rows,)  every parameter of the point (dotted names: model.eps, ...)
+    /results/NAME    (n_rows,)  what the measure returned (X_err: the error of X)
+    /meta/NAME       (n_rows,)  point_id, index, seed, status, error, traceback, warnings,
+                                attempts, measure, wall_time, started, finished, host, pid,
+                                worker, chiralgran_version, engine_id, commit
+
+Every column is one dataset: bool, int64, float64 or UTF-8 strings.  A column that some
+rows lack (e.g. the results of a failed point) is float64 with NaN there (its ``kind``
+attribute keeps the logical type), strings are ``""``.
+
+Crash safety: the driver is the only writer.  It holds an exclusive lock on
+``STORE.lock`` (``fcntl.flock``, released by the OS if the driver dies) for the whole
+sweep, and after every finished point it writes the complete table to ``STORE.tmp-PID``,
+fsyncs it and renames it over the store (``os.replace``, atomic on POSIX).  A kill at any
+moment leaves the previous complete store, so at most the points that were running are
+lost; readers always see a complete table.
+"""
+from __future__ import annotations
+
+import datetime
+import glob
+import json
+import math
+import os
+import socket
+
+import numpy as np
+
+from .grid import SweepError
+
+try:
+    import fcntl
+except ImportError:                     # pragma: no cover - Windows: no lock
+    fcntl = None
+
+__all__ = ["ResultStore", "FORMAT", "FORMAT_VERSION", "GROUPS", "read_columns"]
+
+FORMAT = "chiralgran-sweep"
+FORMAT_VERSION = 1
+GROUPS = ("params", "results", "meta")
+
+
+def _kind(values):
+    """Logical type of the present values of a column."""
+    kinds = set()
+    for v in values:
+        if isinstance(v, bool):
+            kinds.add("bool")
+        elif isinstance(v, int):
+            kinds.add("int")
+        elif isinstance(v, float):
+            kinds.add("float")
+        elif isinstance(v, str):
+            kinds.add("str")
+        else:
+            kinds.add("json")
+    if not kinds:
+        return "float"
+    if kinds <= {"bool"}:
+        return "bool"
+    if kinds <= {"bool", "int"}:
+        return "int"
+    if kinds <= {"bool", "int", "float"}:
+        return "float"
+    if kinds == {"str"}:
+        return "str"
+    return "json"
+
+
+def _encode(values, present):
+    """(array, kind) of one column; ``values[i]`` is ignored where not ``present[i]``."""
+    import h5py
+    kind = _kind([v for v, p in zip(values, present) if p])
+    complete = all(present)
+    if kind in ("str", "json"):
+        enc = (lambda v: v) if kind == "str" else json.dumps
+        data = np.array([enc(v) if p else ("" if kind == "str" else "null")
+                         for v, p in zip(values, present)], dtype=object)
+        return data.astype(h5py.string_dtype()), kind
+    if complete and kind == "bool":
+        return np.array(values, dtype=bool), kind
+    if complete and kind == "int":
+        return np.array(values, dtype=np.int64), kind
+    return np.array([float(v) if p else math.nan for v, p in zip(values, present)],
+                    dtype=np.float64), kind
+
+
+def _decode(ds):
+    """Python values of a stored column (``None`` where missing) and its kind."""
+    kind = ds.attrs.get("kind", "float")
+    if isinstance(kind, bytes):
+        kind = kind.decode()
+    raw = ds[()]
+    if kind == "str":
+        return [v.decode() if isinstance(v, bytes) else str(v) for v in raw], kind
+    if kind == "json":
+        return [json.loads(v.decode() if isinstance(v, bytes) else v) for v in raw], kind
+    if raw.dtype == np.float64 and kind in ("bool", "int"):
+        cast = bool if kind == "bool" else int
+        return [None if math.isnan(v) else cast(v) for v in raw], kind
+    return [v.item() for v in raw], kind
+
+
+def read_columns(path):
+    """``(attrs, {group: {name: (array, kind)}})`` of a store file (no lock needed)."""
+    import h5py
+    try:
+        f = h5py.File(path, "r")
+    except FileNotFoundError:
+        raise SweepError(f"sweep store {path} does not exist") from None
+    except OSError as exc:
+        raise SweepError(f"{path} is not a readable HDF5 file ({exc}); it is not a sweep "
+                         "store") from None
+    with f:
+        fmt = f.attrs.get("format", "")
+        fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
+        if fmt != FORMAT:
+            raise SweepError(f"{path} is not a chiralgran sweep store (format attribute "
+                             f"{fmt!r}); name another file for the store")
+        ver = int(f.attrs.get("format_version", 0))
+        if ver > FORMAT_VERSION:
+            raise SweepError(f"{path} has sweep store format {ver}, newer than this "
+                             f"chiralgran reads ({FORMAT_VERSION}); update chiralgran")
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        cols = {}
+        for g in GROUPS:
+            cols[g] = {}
+            if g in f:
+                order = json.loads(f[g].attrs.get("order", "[]"))
+                names = order if set(order) == set(f[g].keys()) else sorted(f[g].keys())
+                for name in names:
+                    ds = f[g][name]
+                    kind = ds.attrs.get("kind", "float")
+                    cols[g][ds.attrs.get("name", name)] = (ds[()], kind.decode() if
+                                                           isinstance(kind, bytes) else kind)
+    return attrs, cols
+
+
+def _dataset_name(name):
+    return name.replace("/", "\u2215")
+
+
+class ResultStore:
+    """The results file of a sweep, opened by its one writer (the driver).
+
+    Parameters
+    ----------
+    path : str
+        The HDF5 file (created if missing).
+
+    Use as a context manager: it locks the store, reads the rows already there and
+    releases the lock on exit.  :meth:`put` replaces the file atomically.
+    """
+
+    def __init__(self, path):
+        self.path = os.path.abspath(os.fspath(path))
+        self.rows = {}           # point id -> {"params": {}, "results": {}, "meta": {}}
+        self._lock_fd = None
+        self.attrs = {}
+
+    # -------------------------------------------------------------- locking
+    def _acquire(self):
+        folder = os.path.dirname(self.path)
+        if not os.path.isdir(folder):
+            raise SweepError(f"the folder of the store {self.path} does not exist; create it "
+                             "or name another store")
+        if fcntl is None:                       # pragma: no cover
+            return
+        lock = self.path + ".lock"
+        for _ in range(10):
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                try:
+                    who = os.pread(fd, 200, 0).decode(errors="replace").strip()
+                finally:
+                    os.close(fd)
+                raise SweepError(f"the store {self.path} is in use by another sweep "
+                                 f"({who or 'unknown process'}); wait for it or name "
+                                 "another store") from None
+            try:                                 # the lock file may have been replaced
+                same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
+                self._lock_fd = fd
+                return
+            os.close(fd)
+        raise SweepError(f"could not lock {lock}")  # pragma: no cover
+
+    def _release(self):
+        if self._lock_fd is not None:
+            try:
+                os.unlink(self.path + ".lock")
+            except FileNotFoundError:
+                pass
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def __enter__(self):
+        self._acquire()
+        try:
+            for stale in glob.glob(glob.escape(self.path) + ".tmp-*"):
+                os.unlink(stale)                 # a killed writer's unfinished copy
+            if os.path.exists(self.path):
+                self._read()
+        except BaseException:
+            self._release()
+            raise
+        return self
+
+    def __exit__(self, *exc):
+        self._release()
+
+    # -------------------------------------------------------------- rows
+    def _read(self):
+        import h5py
+        read_columns(self.path)                  # format checks
+        with h5py.File(self.path, "r") as f:
+            self.attrs = {k: (v.decode() if isinstance(v, bytes) else v)
+                          for k, v in f.attrs.items()}
+            n = int(f.attrs["n_rows"])
+            rows = [{g: {} for g in GROUPS} for _ in range(n)]
+            for g in GROUPS:
+                if g not in f:
+                    continue
+                for dname, ds in f[g].items():
+                    name = ds.attrs.get("name", dname)
+                    values, _ = _decode(ds)
+                    for r, v in zip(rows, values):
+                        if v is not None:
+                            r[g][name] = v
+        for r in rows:
+            self.rows[r["meta"]["point_id"]] = r
+
+    def get(self, pid):
+        """The row of point ``pid``, or None."""
+        return self.rows.get(pid)
+
+    def status(self, pid):
+        """``"done"``, ``"failed"`` or None (not in the store)."""
+        r = self.rows.get(pid)
+        return None if r is None else r["meta"].get("status")
+
+    def put(self, row, order=None, sweep=None):
+        """Add or replace a row (``row["meta"]["point_id"]`` is its key) and rewrite the
+        store atomically.  ``order`` maps point ids to their position in the current
+        sweep (rows sort by it; rows of other sweeps follow in their stored order);
+        ``sweep`` is the JSON-ready description stored in the attributes."""
+        self.rows[row["meta"]["point_id"]] = row
+        self.write(order, sweep)
+
+    def write(self, order=None, sweep=None):
+        """Write every row to a temporary file and move it over the store."""
+        import h5py
+
+        from .. import __version__
+        order = order or {}
+        rows = list(self.rows.values())
+        big = len(order) + len(rows)
+        rank = {id(r): (order.get(r["meta"]["point_id"], big + k)) for k, r in
+                enumerate(rows)}
+        rows.sort(key=lambda r: rank[id(r)])
+        for r in rows:
+            r["meta"]["index"] = order.get(r["meta"]["point_id"], -1)
+        tmp = f"{self.path}.tmp-{os.getpid()}"
+        try:
+            with h5py.File(tmp, "w") as f:
+                f.attrs["format"] = FORMAT
+                f.attrs["format_version"] = FORMAT_VERSION
+                f.attrs["n_rows"] = len(rows)
+                f.attrs["written_by"] = __version__
+                f.attrs["updated"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
+                    timespec="seconds")
+                if sweep is not None:
+                    self.attrs["sweep"] = json.dumps(sweep)
+                if "sweep" in self.attrs:
+                    f.attrs["sweep"] = self.attrs["sweep"]
+                for g in GROUPS:
+                    grp = f.create_group(g)
+                    names = []
+                    for r in rows:
+                        for name in r[g]:
+                            if name not in names:
+                                names.append(name)
+                    grp.attrs["order"] = json.dumps([_dataset_name(n) for n in names])
+                    for name in names:
+                        present = [name in r[g] for r in rows]
+                        values = [r[g].get(name) for r in rows]
+                        data, kind = _encode(values, present)
+                        ds = grp.create_dataset(_dataset_name(name), data=data)
+                        ds.attrs["kind"] = kind
+                        if _dataset_name(name) != name:
+                            ds.attrs["name"] = name
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            os.replace(tmp, self.path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        try:
+            dfd = os.open(os.path.dirname(self.path), os.O_RDONLY)
+            try:
+                os.fsync(dfd)
+            finally:
+                os.close(dfd)
+        except OSError:                          # pragma: no cover - not on every system
+            pass
