@@ -12,7 +12,7 @@ import os
 import sys
 import time
 import warnings
-from . import cli_data
+from . import cli_data, cli_sweep
 from .defaults import MODEL, MODULI_SCENE, ROTATIONAL_DRAG_FRAMES, SENSE_RULES, TRUNCATIONS
 
 __all__ = ["main", "build_parser", "DEFAULT_SCENE"]
@@ -184,7 +184,7 @@ def cmd_demo(args):
 
 
 # ---------------------------------------------------------------------- registry
-COMMANDS = [_add_moduli, _add_demo, cli_data.add_subparsers]
+COMMANDS = [_add_moduli, _add_demo, cli_data.add_subparsers, cli_sweep.add_subparser]
 
 
 def build_parser():

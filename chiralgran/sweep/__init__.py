@@ -21,6 +21,23 @@ from .spec import Sweep, load_sweep, parse_sweep
 from .store import ResultStore
 from .table import Table, aggregate, load
 
-__all__ = ["run", "execute", "Sweep", "Grid", "SweepError", "SweepReport", "SweepInterrupted",
-           "load_sweep", "parse_sweep", "load", "Table", "aggregate", "ResultStore",
-           "executor_for", "local_pool", "SerialExecutor", "evaluate", "provenance"]
+__all__ = [
+           "Grid",
+           "ResultStore",
+           "SerialExecutor",
+           "Sweep",
+           "SweepError",
+           "SweepInterrupted",
+           "SweepReport",
+           "Table",
+           "aggregate",
+           "evaluate",
+           "execute",
+           "executor_for",
+           "load",
+           "load_sweep",
+           "local_pool",
+           "parse_sweep",
+           "provenance",
+           "run",
+]

@@ -24,7 +24,7 @@ from .point import evaluate, provenance
 from .spec import Sweep
 from .store import ResultStore
 
-__all__ = ["run", "execute", "SweepReport", "SweepInterrupted"]
+__all__ = ["SweepInterrupted", "SweepReport", "execute", "run"]
 
 
 @dataclass

@@ -17,6 +17,7 @@ The engine runs one thread per point unless the scene sets ``model.nthreads``.
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import threading
@@ -24,7 +25,7 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 from .grid import SweepError
 
-__all__ = ["SerialExecutor", "Runner", "executor_for", "local_pool"]
+__all__ = ["Runner", "SerialExecutor", "executor_for", "local_pool"]
 
 
 class SerialExecutor(Executor):
@@ -83,10 +84,8 @@ class Runner:
 
     def restart(self):
         """Replace a broken pool by a new one."""
-        try:
+        with contextlib.suppress(Exception):    # it is broken already
             self.executor.shutdown(wait=False, cancel_futures=True)
-        except Exception:                 # noqa: BLE001 - it is broken already
-            pass
         self.executor = self._make()
 
     def close(self, cancel=False):
@@ -96,10 +95,8 @@ class Runner:
             else:
                 self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
         for c in reversed(self._closers):
-            try:
+            with contextlib.suppress(Exception):    # closing is best effort
                 c.close()
-            except Exception:             # noqa: BLE001 - closing is best effort
-                pass
 
     def describe(self) -> str:
         return {"pool": f"local pool of {self.slots} processes", "serial": "in-process",

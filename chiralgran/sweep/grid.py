@@ -11,10 +11,11 @@ import hashlib
 import itertools
 import json
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
-__all__ = ["Grid", "Point", "SweepError", "flatten", "point_id", "canonical"]
+__all__ = ["Grid", "Point", "SweepError", "canonical", "flatten", "point_id"]
 
 
 class SweepError(ValueError):
@@ -106,8 +107,9 @@ class Grid:
             rows = list(itertools.zip_longest(*columns)) if columns else []
             for k, row in enumerate(rows):
                 if row in rows[:k]:
-                    raise SweepError(f"{where} repeats the value {row[0] if len(row) == 1 else row!r}"
-                                     ": every point must be distinct")
+                    shown = row[0] if len(row) == 1 else list(row)
+                    raise SweepError(f"'{where}' repeats the value {shown!r}: every point "
+                                     "must be distinct")
             self.axes.append((where if where.startswith("zip") else "grid", tuple(names),
                               rows))
         if not self.axes:

@@ -22,8 +22,15 @@ import warnings
 
 import numpy as np
 
-__all__ = ["evaluate", "provenance", "MEASURES", "spin_results", "elastic_results",
-           "flatten_results", "jitter_positions"]
+__all__ = [
+    "MEASURES",
+    "elastic_results",
+    "evaluate",
+    "flatten_results",
+    "jitter_positions",
+    "provenance",
+    "spin_results",
+]
 
 #: built-in measurements by name: (module, class)
 MEASURES = {"spin": ("chiralgran.measure", "EmergentSpin"),
@@ -57,7 +64,7 @@ def provenance() -> dict:
     try:
         out = subprocess.run(["git", "-C", pkg, "describe", "--always", "--dirty",
                               "--abbrev=12", "--exclude", "*"], capture_output=True,
-                             text=True, timeout=10)
+                             text=True, timeout=10, check=False)
         if out.returncode == 0:
             commit = out.stdout.strip()
     except (OSError, subprocess.SubprocessError):
@@ -81,8 +88,8 @@ def _now():
 # ---------------------------------------------------------------------- results
 def flatten_results(d: dict, prefix: str = "") -> dict:
     """A measure's dict -> flat ``name -> scalar``: nested dicts joined with ``.``, arrays
-    element by element with ``_i_j`` suffixes (``C`` (4, 4) -> ``C_0_0`` .. ``C_3_3``),
-    ``None`` -> NaN.  Values must be numbers, bools or strings."""
+    element by element with ``_i_j`` suffixes (``C`` (4, 4) -> ``C_0_0`` .. ``C_3_3``;
+    ``C_err`` -> ``C_0_0_err`` ..., so ``X_err`` stays the error of ``X``), ``None`` -> NaN.  Values must be numbers, bools or strings."""
     out = {}
     for k, v in d.items():
         name = f"{prefix}{k}"
@@ -93,8 +100,9 @@ def flatten_results(d: dict, prefix: str = "") -> dict:
             a = np.asarray(v)
             if a.dtype == object:
                 raise TypeError(f"result {name!r} is not an array of numbers: {v!r}")
+            stem, tail = (name[:-4], "_err") if name.endswith("_err") else (name, "")
             for idx in np.ndindex(a.shape):
-                out[name + "".join(f"_{i}" for i in idx)] = a[idx].item()
+                out[stem + "".join(f"_{i}" for i in idx) + tail] = a[idx].item()
             continue
         if v is None:
             v = float("nan")
@@ -152,7 +160,7 @@ def jitter_positions(dyn, jitter: float, seed: int):
 
 def _build_toml(task):
     from ..scene import build_scene
-    atoms, dyn = build_scene(task["scene"])
+    _, dyn = build_scene(task["scene"])
     jitter_positions(dyn, float(task["builder"].get("jitter", 0.0)), task["seed"])
     steps = int(task["scene"]["run"]["steps"])
     if steps:

@@ -14,7 +14,8 @@ import importlib
 import inspect
 import json
 import os
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from .grid import Grid, Point, SweepError, canonical, flatten, point_id
 from .point import MEASURES, measure_class, takes_seed
@@ -24,14 +25,14 @@ try:                                    # Python >= 3.11
 except ModuleNotFoundError:             # pragma: no cover - Python < 3.11
     import tomli as tomllib
 
-__all__ = ["Sweep", "load_sweep", "parse_sweep", "SWEEP_KEYS", "BUILDER_KEYS"]
+__all__ = ["BUILDER_KEYS", "SWEEP_KEYS", "Sweep", "load_sweep", "parse_sweep"]
 
 #: SWEEP.toml: section -> allowed keys (None: free-form, checked elsewhere)
 SWEEP_KEYS = {"sweep": ("store", "measure", "scene", "seeds"), "scene": None,
               "protocol": None, "builder": None, "grid": None, "zip": None}
 #: builder parameters of TOML scenes: name -> (type, default, description)
-BUILDER_KEYS = {"jitter": (float, 0.0, "Gaussian displacement of every disc (x its "
-                                       "radius), seeded by the point's seed; 0 to 0.1")}
+BUILDER_KEYS = {"jitter": (float, 0.0, ("Gaussian displacement of every disc (x its "
+                                        "radius), seeded by the point's seed; 0 to 0.1"))}
 #: scene sections a sweep may set (no [output]: a sweep writes one store)
 SCENE_SECTIONS = ("lattice", "model", "drive", "run")
 #: measurement settings that come from a TOML scene, not from the protocol
@@ -296,9 +297,11 @@ class Sweep:
         if key not in self.protocol_keys:
             if self.protocol_var:
                 return
-            raise SweepError(f"unknown key '{label}'{_near(key, self.protocol_keys)}; the "
-                             f"measure {self.measure_name} takes "
-                             f"{', '.join(self.protocol_keys) or 'no settings'}")
+            keys = [k for k in self.protocol_keys if not (
+                self.scene_kind == "toml" and self.measure_kind != "callable" and
+                k in FROM_SCENE)]
+            raise SweepError(f"unknown key '{label}'{_near(key, keys)}; the measure "
+                             f"{self.measure_name} takes {', '.join(keys) or 'no settings'}")
         _check_type(where or label, self.protocol_keys[key][0], value)
 
     def _checked_builder(self, builder, where):
@@ -374,16 +377,17 @@ class Sweep:
             raise SweepError(f"unknown key '{label}'{_near(name, choices)}: grid names are "
                              "lattice.*, model.*, drive.*, run.*, protocol.*, builder.*")
         if key not in sections[head]:
-            raise SweepError(f"unknown key '{label}'{_near(key, sections[head])}; [{head}] "
-                             f"takes {', '.join(sections[head])}")
+            full = [f"{head}.{k2}" for k2 in sections[head]]
+            raise SweepError(f"unknown key '{label}'{_near(name, full)}; [{head}] takes "
+                             f"{', '.join(sections[head])}")
         typ = int if key == "nthreads" else sections[head][key][0]
         _check_type(where, typ, value)
 
     # -------------------------------------------------------------- points
     def _resolve(self):
         points, tasks = [], []
-        base = dict(scene_kind=self.scene_kind, measure_kind=self.measure_kind,
-                    measure=self.measure, measure_takes_seed=self.measure_takes_seed)
+        base = {"scene_kind": self.scene_kind, "measure_kind": self.measure_kind,
+                "measure": self.measure, "measure_takes_seed": self.measure_takes_seed}
         index = 0
         for seed in self.seeds:
             for k, values in enumerate(self.grid):
@@ -456,10 +460,10 @@ class Sweep:
     # -------------------------------------------------------------- description
     def to_dict(self) -> dict:
         """JSON-ready description of the sweep (stored in the results file)."""
-        return dict(scene_kind=self.scene_kind, scene=self.scene_raw if self.scene_raw
-                    is not None else self.scene_name, measure=self.measure_name,
-                    protocol=self.protocol, builder=self.builder, seeds=self.seeds,
-                    grid=self.grid.to_dict(), n_points=len(self.points))
+        scene = self.scene_raw if self.scene_raw is not None else self.scene_name
+        return {"scene_kind": self.scene_kind, "scene": scene, "measure": self.measure_name,
+                "protocol": self.protocol, "builder": self.builder, "seeds": self.seeds,
+                "grid": self.grid.to_dict(), "n_points": len(self.points)}
 
     def __len__(self):
         return len(self.points)

@@ -39,7 +39,7 @@ try:
 except ImportError:                     # pragma: no cover - Windows: no lock
     fcntl = None
 
-__all__ = ["ResultStore", "FORMAT", "FORMAT_VERSION", "GROUPS", "read_columns"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "GROUPS", "ResultStore", "read_columns"]
 
 FORMAT = "chiralgran-sweep"
 FORMAT_VERSION = 1
@@ -233,7 +233,11 @@ class ResultStore:
             for g in GROUPS:
                 if g not in f:
                     continue
-                for dname, ds in f[g].items():
+                order = json.loads(f[g].attrs.get("order", "[]"))
+                if set(order) != set(f[g].keys()):
+                    order = sorted(f[g].keys())
+                for dname in order:
+                    ds = f[g][dname]
                     name = ds.attrs.get("name", dname)
                     values, _ = _decode(ds)
                     for r, v in zip(rows, values):
@@ -252,10 +256,11 @@ class ResultStore:
         return None if r is None else r["meta"].get("status")
 
     def put(self, row, order=None, sweep=None):
-        """Add or replace a row (``row["meta"]["point_id"]`` is its key) and rewrite the
-        store atomically.  ``order`` maps point ids to their position in the current
+        """Add or replace a row (``row["meta"]["point_id"]`` is its key; ``None`` values
+        are missing) and rewrite the store atomically.  ``order`` maps point ids to their position in the current
         sweep (rows sort by it; rows of other sweeps follow in their stored order);
         ``sweep`` is the JSON-ready description stored in the attributes."""
+        row = {g: {k: v for k, v in row[g].items() if v is not None} for g in GROUPS}
         self.rows[row["meta"]["point_id"]] = row
         self.write(order, sweep)
 

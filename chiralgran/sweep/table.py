@@ -3,14 +3,14 @@ averages a result over repeats (seeds, drive phases) with its standard error."""
 from __future__ import annotations
 
 import json
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from .grid import SweepError
 from .store import GROUPS, read_columns
 
-__all__ = ["Table", "load", "aggregate"]
+__all__ = ["Table", "aggregate", "load"]
 
 
 class Table:
@@ -58,7 +58,7 @@ class Table:
         sub = {g: {k: v[index] for k, v in getattr(self, g).items()} for g in GROUPS}
         return Table(sub["params"], sub["results"], sub["meta"], self.kinds, self.sweep)
 
-    def where(self, conditions: Mapping | None = None, **kw) -> "Table":
+    def where(self, conditions: Mapping | None = None, **kw) -> Table:
         """Rows whose columns equal the given values, e.g.
         ``t.where({"model.kt": 10.0}, status="done")``."""
         mask = np.ones(len(self), bool)
@@ -71,16 +71,16 @@ class Table:
         return self._take(np.flatnonzero(mask))
 
     @property
-    def done(self) -> "Table":
+    def done(self) -> Table:
         """The rows with status ``"done"``."""
         return self.where(status="done")
 
     @property
-    def failed(self) -> "Table":
+    def failed(self) -> Table:
         """The rows with status ``"failed"``."""
         return self.where(status="failed")
 
-    def sort(self, *names) -> "Table":
+    def sort(self, *names) -> Table:
         """Rows sorted by the given columns (the first is the primary key)."""
         if not names:
             return self
