@@ -8,7 +8,7 @@ Layers (as in jax-md / LAMMPS, docs/architecture.md): :mod:`chiralgran.cell` (sp
 :mod:`chiralgran.build` (builders).  See docs/model.md for every equation.
 """
 from . import (analysis, build, checkpoint, checks, defaults, export, h5md, measure, observe,
-               strain, theory)
+               strain, sweep, theory)
 from .calculator import ChiralGranular
 from .cell import Cell
 from .drives import BoundaryShear, Drive, NoDrive, OscillatoryShear, SteadyShear
@@ -16,7 +16,8 @@ from .dynamics import Contacts, DrivenDynamics, PointLoad, SimulationError, Time
 
 __version__ = "0.1.0"
 
-__all__ = ["analysis", "build", "checks", "defaults", "measure", "observe", "strain", "theory",
+__all__ = ["analysis", "build", "checks", "defaults", "measure", "observe", "strain", "sweep",
+           "theory",
            "ChiralGranular", "Cell", "Drive", "NoDrive", "OscillatoryShear", "SteadyShear",
            "BoundaryShear", "DrivenDynamics", "Contacts", "PointLoad", "SimulationError",
            "TimestepWarning", "__version__"]

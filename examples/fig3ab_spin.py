@@ -9,18 +9,28 @@ recorded too: the paper's explanation of the eps threshold is that below it the 
 is never reached.
 
 A perfect lattice under the drive stays a Bravais lattice (all discs equivalent), so the
-8x8 default gives the same Omega as any N (checked against 16x16 at one point).  Prints
-the numbers, writes docs/figures/fig3ab_spin.png and .json.  ~1-2 min on one core:
+8x8 default gives the same Omega as any N (checked against 16x16 at one point).
 
-    python examples/fig3ab_spin.py [--n 8] [--equilibrate 200]
+Every point is one row of a sweep store (``chiralgran.sweep``; ``fig3ab_spin.h5`` next to
+the figure): the points run on ``--workers`` processes (or a dask cluster,
+``--scheduler``), a rerun resumes, and the figure and JSON are drawn from the store.
+``--fine`` halves the grid steps, ``--phases K`` repeats every point at K drive phases
+(error bars: standard error over the phases).  Prints the numbers, writes
+docs/figures/fig3ab_spin.png and .json.  ~1 min on 2 workers (default grid, 1 phase);
+``--fine --phases 4`` (~640 points) ~8 min:
+
+    python examples/fig3ab_spin.py [--n 8] [--equilibrate 200] [--workers 2]
+    python examples/fig3ab_spin.py --fine --phases 4 --out docs/figures/fig3ab_spin_sweep.png
 """
+import os
 import time
 
 import numpy as np
 
 from _common import default_out, figure_parser, pyplot, save_figure, write_results
+from _sweep import add_sweep_options, over_phases, phases, run, scene
+import chiralgran as cg
 from chiralgran.measure import EmergentSpin
-from chiralgran.build import lattice_scene
 
 OUT = default_out("fig3ab_spin")
 PHI_CONTACT = np.pi / (2 * np.sqrt(3))           # 0.9069: neighbours touch
@@ -53,17 +63,32 @@ def sliding_fractions(dyn):
     return counts[1] / counts[0], counts[2] / counts[0], counts[0] / (1.0 / dyn.dt) / len(dyn.atoms)
 
 
-def measure(n, eps, phi, kt, equilibrate, average):
-    """Omega (mean, error, particle spread) and the sliding fractions over one period."""
-    import chiralgran as cg
-    atoms = lattice_scene(n, n, phi=phi, eps=eps, kt=kt)
-    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
-    sp = EmergentSpin(amplitude=1e-3, period=1.0, dt=0.01, equilibrate=equilibrate,
-                      average=average).compute(atoms, dyn=dyn)
+def spin_and_sliding(dyn, equilibrate=200, average=100):
+    """The sweep's measure: Omega (mean, error, particle spread) and the sliding
+    fractions over one more period."""
+    drv = dyn.drive
+    sp = EmergentSpin(amplitude=drv.amplitude, period=drv.period, dt=dyn.dt,
+                      equilibrate=equilibrate, average=average).compute(dyn.atoms, dyn=dyn)
     smooth, rough, z = sliding_fractions(dyn)
-    return dict(eps=eps, phi=phi, kt=kt, n=n, Omega=sp.mean, Omega_err=sp.mean_err,
-                Omega_std=sp.std, slide_smooth=smooth, slide_rough=rough, contacts=z,
-                spinning=bool(abs(sp.mean) > ZERO))
+    return dict(Omega=sp.mean, Omega_err=sp.mean_err, Omega_std=sp.std, slide_smooth=smooth,
+                slide_rough=rough, contacts=z)
+
+
+VALUES = ("Omega", "Omega_err", "Omega_std", "slide_smooth", "slide_rough", "contacts")
+
+
+def scan_rows(table, n, key, fixed):
+    """Rows of one scan (``key`` varies; ``fixed`` columns held) from the store, averaged
+    over the drive phases, in the keys of the figure and JSON."""
+    t = table.done.where({"lattice.nx": n, **fixed})
+    rows = []
+    for r in over_phases(t, ["model.kt", key], VALUES):
+        row = dict(eps=fixed.get("model.eps", r.get("model.eps")),
+                   phi=fixed.get("lattice.phi", r.get("lattice.phi")), kt=r["model.kt"], n=n)
+        row.update({k: v for k, v in r.items() if k not in ("model.kt", key)})
+        row["spinning"] = bool(abs(row["Omega"]) > ZERO)
+        rows.append(row)
+    return rows
 
 
 def linear_fit(rows, lo, hi):
@@ -83,6 +108,9 @@ def _scan_column(top, bottom, rows, key, fits=None):
         rr = [r for r in rows if r["kt"] == kt]
         x = np.array([r[key] for r in rr])
         top.plot(x, [r["Omega"] for r in rr], mk + "-", ms=4, color=c, label=f"kt={kt:g}")
+        if "Omega_phase_sem" in rr[0]:
+            top.errorbar(x, [r["Omega"] for r in rr], yerr=[r["Omega_phase_sem"] for r in rr],
+                         fmt="none", ecolor=c, capsize=2, lw=0.8)
         if fits is not None:
             f = fits[str(kt)]
             xx = np.linspace(max(f["eps_c"], 0), 0.9, 2)
@@ -122,20 +150,46 @@ def main():
                     help="tangential springs of the eps scan")
     ap.add_argument("--phi-kt", type=float, nargs="+", default=[10.0, 100.0],
                     help="tangential springs of the phi scan")
+    ap.add_argument("--fine", action="store_true", help="half the grid steps")
+    add_sweep_options(ap)
     args = ap.parse_args()
     t0 = time.time()
-    kw = dict(equilibrate=args.equilibrate, average=args.average)
-    eps_rows, fits = [], {}
+    store = os.path.splitext(args.out)[0] + ".h5"
+    os.makedirs(os.path.dirname(os.path.abspath(store)), exist_ok=True)
+    eps_grid, phi_grid = EPS, PHI
+    if args.fine:
+        eps_grid = sorted(set(EPS) | set(np.round(np.arange(0.0, 0.901, 0.025), 4).tolist()))
+        phi_grid = sorted(set(PHI) | set(np.round(np.arange(0.88, 0.9701, 0.0025), 5).tolist()))
+    proto = dict(equilibrate=args.equilibrate, average=args.average)
+    ph = {"drive.phase": phases(args.phases)}
+    n = args.n
+    print(f"== sweeps into {store}")
+    run(args, scene(n), {"model.kt": args.kt, "model.eps": eps_grid, **ph}, spin_and_sliding,
+        store, proto)
+    base = dict(scene(n), model={"eps": 0.6})
+    run(args, base, {"model.kt": args.phi_kt, "lattice.phi": phi_grid, **ph},
+        spin_and_sliding, store, proto)
+    big = scene(2 * n)
+    big["model"] = {"eps": 0.6}
+    run(args, big, {"model.kt": [10.0], **ph}, spin_and_sliding, store, proto)
+    table = cg.sweep.load(store)
+    t = table.where({"protocol.equilibrate": args.equilibrate,
+                     "protocol.average": args.average})
+    t = t.where({"drive.phase": 0.0}) if args.phases == 1 else t
+    eps_rows = [r for r in scan_rows(t, n, "model.eps", {"lattice.phi": 0.92})
+                if r["kt"] in args.kt and r["eps"] in eps_grid]
+    phi_rows = [r for r in scan_rows(t, n, "lattice.phi", {"model.eps": 0.6})
+                if r["kt"] in args.phi_kt and r["phi"] in phi_grid]
+    fits = {}
     for kt in args.kt:
-        print(f"== Omega(eps), phi = 0.92, kt = {kt:g}, {args.n}x{args.n}")
+        rr = [r for r in eps_rows if r["kt"] == kt]
+        print(f"== Omega(eps), phi = 0.92, kt = {kt:g}, {n}x{n}, {rr[0]['phases']} phase(s)")
         print("| eps | Omega | err | particle std | sliding smooth | sliding rough |")
         print("|---|---|---|---|---|---|")
-        for e in EPS:
-            r = measure(args.n, e, 0.92, kt, **kw)
-            eps_rows.append(r)
-            print(f"| {e:.2f} | {r['Omega']:+.4e} | {r['Omega_err']:.1e} | "
+        for r in rr:
+            err = r.get("Omega_phase_sem", r["Omega_err"])
+            print(f"| {r['eps']:.3f} | {r['Omega']:+.4e} | {err:.1e} | "
                   f"{r['Omega_std']:.1e} | {r['slide_smooth']:.3f} | {r['slide_rough']:.3f} |")
-        rr = [r for r in eps_rows if r["kt"] == kt]
         on = [r["eps"] for r in rr if r["spinning"]]
         off = [r["eps"] for r in rr if not r["spinning"] and r["eps"] < min(on, default=1)]
         lo = min(on) + 0.05 if on else 0.2
@@ -148,30 +202,31 @@ def main():
               f"{f['slope']:+.4e}, eps_c = {f['eps_c']:.3f}, max rel. residual "
               f"{f['max_rel_residual']:.3f}; on [{lo:.2f}, 0.9]: max rel. residual "
               f"{f['fit_all']['max_rel_residual']:.3f}")
-    phi_rows = []
     for kt in args.phi_kt:
-        print(f"== Omega(phi), eps = 0.6, kt = {kt:g}, {args.n}x{args.n}")
+        rr = [r for r in phi_rows if r["kt"] == kt]
+        print(f"== Omega(phi), eps = 0.6, kt = {kt:g}, {n}x{n}")
         print("| phi | Omega | err | contacts/disc | sliding smooth | sliding rough |")
         print("|---|---|---|---|---|---|")
-        for p in PHI:
-            r = measure(args.n, 0.6, p, kt, **kw)
-            phi_rows.append(r)
-            print(f"| {p:.4f} | {r['Omega']:+.4e} | {r['Omega_err']:.1e} | "
+        for r in rr:
+            err = r.get("Omega_phase_sem", r["Omega_err"])
+            print(f"| {r['phi']:.4f} | {r['Omega']:+.4e} | {err:.1e} | "
                   f"{2 * r['contacts']:.2f} | {r['slide_smooth']:.3f} | "
                   f"{r['slide_rough']:.3f} |")
-        on = [r["phi"] for r in phi_rows if r["kt"] == kt and r["spinning"]]
+        on = [r["phi"] for r in rr if r["spinning"]]
         print(f"kt={kt:g}: spinning (|Omega| > {ZERO:g}) for phi in "
               f"[{min(on, default=np.nan):.4f}, {max(on, default=np.nan):.4f}]")
         fits[f"phi_window_kt{kt:g}"] = [min(on, default=None), max(on, default=None)]
-    big = measure(2 * args.n, 0.6, 0.92, 10.0, **kw)
-    small = next(r for r in eps_rows if r["kt"] == 10.0 and r["eps"] == 0.6) \
-        if 10.0 in args.kt else measure(args.n, 0.6, 0.92, 10.0, **kw)
-    print(f"N check (eps 0.6, kt 10): Omega {small['Omega']:+.6e} ({args.n}x{args.n}) vs "
-          f"{big['Omega']:+.6e} ({2 * args.n}x{2 * args.n})")
+    small = next(r for r in scan_rows(t, n, "model.eps", {"lattice.phi": 0.92})
+                 if r["kt"] == 10.0 and r["eps"] == 0.6)
+    big_row = next(r for r in scan_rows(t, 2 * n, "model.eps", {"lattice.phi": 0.92})
+                   if r["kt"] == 10.0 and r["eps"] == 0.6)
+    print(f"N check (eps 0.6, kt 10): Omega {small['Omega']:+.6e} ({n}x{n}) vs "
+          f"{big_row['Omega']:+.6e} ({2 * n}x{2 * n})")
     figure(eps_rows, phi_rows, fits, args.out)
     write_results(args.out, dict(eps_scan=eps_rows, phi_scan=phi_rows, fits=fits,
-                                 N_check=[small, big], zero_threshold=ZERO,
-                                 phi_contact=PHI_CONTACT), t0)
+                                 N_check=[small, big_row], zero_threshold=ZERO,
+                                 phi_contact=PHI_CONTACT, phases=phases(args.phases),
+                                 store=os.path.basename(store)), t0)
 
 
 if __name__ == "__main__":

@@ -7,20 +7,28 @@ Triangular lattice (bonds along x), gamma_d = 1e-3, T_d = 1, mu = 1, step 1e-7 x
 equilibrate 200 T.  (d) eps = 0 ... 0.9 at phi = 0.92 for kt = 10 and kt = 100; (e) phi =
 0.905 ... 0.97 at eps = 0.6, kt = 10 and kt = 100.  Points that fail the linearity check
 are drawn hollow and left out of the lines (kt = 10, eps = 0.05 and kt = 100, eps = 0.4;
-steps of 1e-6 give the same Ko elsewhere).  Prints the numbers, writes
-docs/figures/fig3de_ko.png and .json.  ~2.5 min on one core:
+steps of 1e-6 give the same Ko elsewhere).
 
-    python examples/fig3de_ko.py [--n 8]
+Every point is one row of a sweep store (``chiralgran.sweep``, measure ``"elastic"``;
+``fig3de_ko.h5`` next to the figure), run on ``--workers`` processes or a dask cluster
+and resumed on a rerun; the figure and JSON are drawn from the store.  ``--fine`` adds
+points between the grid's, ``--phases K`` repeats every point at K drive phases (error
+bars: standard error over the phases).  Prints the numbers, writes
+docs/figures/fig3de_ko.png and .json.  ~1.5 min on 2 workers (default grid, 1 phase);
+``--fine --phases 4`` (~400 points) ~12 min:
+
+    python examples/fig3de_ko.py [--n 8] [--workers 2]
+    python examples/fig3de_ko.py --fine --phases 4 --out docs/figures/fig3de_ko_sweep.png
 """
+import os
 import time
-import warnings
 
 import numpy as np
 
 from _common import default_out, figure_parser, pyplot, save_figure, write_results
+from _sweep import add_sweep_options, over_phases, phases, run, scene
+import chiralgran as cg
 from chiralgran import theory
-from chiralgran.measure import ElasticTensor, LinearityWarning
-from chiralgran.build import lattice_scene
 
 OUT = default_out("fig3de_ko")
 EPS = sorted(set(np.round(np.arange(0.0, 0.901, 0.05), 3).tolist() + [0.12, 0.14, 0.16]))
@@ -30,23 +38,34 @@ PROTOCOL = dict(amplitude=1e-3, period=1.0, dt=0.01, step=1e-7, nsteps=4, relax=
                 average=20, equilibrate=200, modes=(2, 3))
 
 
-def measure(n, eps, phi, kt, **proto):
-    atoms = lattice_scene(n, n, phi=phi, eps=eps, kt=kt)
-    p = dict(PROTOCOL, **proto)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        et = ElasticTensor(**p).compute(atoms)
-    nonlin = sum(issubclass(w.category, LinearityWarning) for w in caught)
-    m = et.moduli
-    G = et.G
-    pred = theory.odd_modulus_prediction(1.0, eps, G, spinning=et.spinning, Omega=et.Omega)
-    spread = max(float(np.max(v["spread"])) for v in et.linearity.values())
-    return dict(eps=eps, phi=phi, kt=kt, n=n, G1=m["G1"], G2=m["G2"], G=G, Ke=m["Ke"],
-                Ko=m["Ko"], Ko_err=et.moduli_err["Ko"],
-                Ko_over_G=m["Ko"] / G if G > 0 else float("nan"), Ko_pred=pred,
-                mu_1_minus_eps=1.0 * (1 - eps), Omega=et.Omega, spinning=et.spinning,
-                linear=et.linear and not nonlin, spread=spread, C23=et.C[2, 3],
-                C32=et.C[3, 2], mean_fn=et.mean_fn)
+VALUES = ("G1", "G2", "G", "Ke", "Ko", "Ko_err", "Omega", "C_2_3", "C_3_2", "mean_fn",
+          "linearity_spread", "linear_all", "spinning")
+
+
+def scan_rows(table, n, key, fixed):
+    """Rows of one scan from the store (``key`` varies, ``fixed`` held), averaged over the
+    drive phases, with the heuristic mu(1-eps)G of the averaged G and Omega."""
+    t = table.done.where({"lattice.nx": n, **fixed})
+    # a point is linear when the fit says so and no LinearityWarning was raised
+    t.results["linear_all"] = np.array(
+        [bool(lin) and "LinearityWarning" not in w for lin, w in zip(t["linear"],
+                                                                      t["warnings"])])
+    rows = []
+    for r in over_phases(t, ["model.kt", key], VALUES):
+        eps = fixed.get("model.eps", r.get("model.eps"))
+        phi = fixed.get("lattice.phi", r.get("lattice.phi"))
+        spinning = r["spinning"] >= 0.5          # ElasticTensor.spinning (most phases)
+        G = r["G"]
+        pred = theory.odd_modulus_prediction(1.0, eps, G, spinning=spinning, Omega=r["Omega"])
+        row = dict(eps=eps, phi=phi, kt=r["model.kt"], n=n, G1=r["G1"], G2=r["G2"], G=G,
+                   Ke=r["Ke"], Ko=r["Ko"], Ko_err=r["Ko_err"],
+                   Ko_over_G=r["Ko"] / G if G > 0 else float("nan"), Ko_pred=pred,
+                   mu_1_minus_eps=1.0 * (1 - eps), Omega=r["Omega"], spinning=spinning,
+                   linear=r["linear_all"] == 1.0, spread=r["linearity_spread"],
+                   C23=r["C_2_3"], C32=r["C_3_2"], mean_fn=r["mean_fn"], phases=r["phases"])
+        row.update({k: v for k, v in r.items() if "_phase_" in k})
+        rows.append(row)
+    return rows
 
 
 def print_rows(rows, key):
@@ -91,21 +110,44 @@ def figure(eps_rows, phi_rows, path):
 def main():
     ap = figure_parser(__doc__, OUT, 8)
     ap.add_argument("--kt", type=float, nargs="+", default=[10.0, 100.0])
+    ap.add_argument("--fine", action="store_true", help="more points between the grid's")
+    add_sweep_options(ap)
     args = ap.parse_args()
     t0 = time.time()
-    eps_rows, phi_rows = [], []
+    store = os.path.splitext(args.out)[0] + ".h5"
+    os.makedirs(os.path.dirname(os.path.abspath(store)), exist_ok=True)
+    eps_grid, phi_grid = EPS, PHI
+    if args.fine:
+        eps_grid = sorted(set(EPS) | set(np.round(np.arange(0.0, 0.901, 0.025), 4).tolist()))
+        phi_grid = sorted(set(PHI) | set(np.round(np.arange(0.905, 0.9701, 0.0025), 5)
+                                              .tolist()))
+    proto = {k: v for k, v in PROTOCOL.items() if k not in ("amplitude", "period", "dt")}
+    proto["modes"] = list(proto["modes"])
+    ph = {"drive.phase": phases(args.phases)}
+    n = args.n
+    print(f"== sweeps into {store}")
+    run(args, scene(n), {"model.kt": args.kt, "model.eps": eps_grid, **ph}, "elastic", store,
+        proto)
+    run(args, scene(n), {"model.kt": args.kt, "lattice.phi": phi_grid, **ph}, "elastic",
+        store, proto)
+    table = cg.sweep.load(store)
+    t = table.where({"protocol.step": PROTOCOL["step"], "protocol.relax": PROTOCOL["relax"],
+                     "protocol.average": PROTOCOL["average"]})
+    t = t.where({"drive.phase": 0.0}) if args.phases == 1 else t
+    eps_rows = [r for r in scan_rows(t, n, "model.eps", {"lattice.phi": 0.92})
+                if r["kt"] in args.kt and r["eps"] in eps_grid]
+    phi_rows = [r for r in scan_rows(t, n, "lattice.phi", {"model.eps": 0.6})
+                if r["kt"] in args.kt and r["phi"] in phi_grid]
     for kt in args.kt:
-        print(f"== Ko(eps), phi = 0.92, kt = {kt:g}, {args.n}x{args.n}")
-        rows = [measure(args.n, e, 0.92, kt) for e in EPS]
-        print_rows(rows, "eps")
-        eps_rows += rows
+        print(f"== Ko(eps), phi = 0.92, kt = {kt:g}, {n}x{n}")
+        print_rows([r for r in eps_rows if r["kt"] == kt], "eps")
     for kt in args.kt:
-        print(f"== Ko(phi), eps = 0.6, kt = {kt:g}, {args.n}x{args.n}")
-        rows = [measure(args.n, 0.6, p, kt) for p in PHI]
-        print_rows(rows, "phi")
-        phi_rows += rows
+        print(f"== Ko(phi), eps = 0.6, kt = {kt:g}, {n}x{n}")
+        print_rows([r for r in phi_rows if r["kt"] == kt], "phi")
     figure(eps_rows, phi_rows, args.out)
-    write_results(args.out, dict(eps_scan=eps_rows, phi_scan=phi_rows, protocol=PROTOCOL), t0)
+    write_results(args.out, dict(eps_scan=eps_rows, phi_scan=phi_rows, protocol=PROTOCOL,
+                                 phases=phases(args.phases), store=os.path.basename(store)),
+                  t0)
 
 
 if __name__ == "__main__":

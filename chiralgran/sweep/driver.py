@@ -199,47 +199,62 @@ def execute(sweep: Sweep, store: str, executor=None, workers: int | None = None,
             if on_row is not None:
                 on_row(row)
 
+        def submit(queue, alone):
+            """Submit the next point of ``queue``; False (point put back) if the pool is
+            broken."""
+            p, task = queue.popleft()
+            try:
+                inflight[runner.executor.submit(evaluate, task)] = (p, task, alone)
+            except BrokenProcessPool:
+                queue.appendleft((p, task))
+                return False
+            return True
+
+        def collect(futures, broken):
+            for fut in futures:
+                p, task, alone = inflight.pop(fut)
+                try:
+                    out = fut.result()
+                except BrokenProcessPool:
+                    broken.append((p, task, alone))
+                    continue
+                except Exception as exc:           # noqa: BLE001 - KilledWorker, pickling
+                    out = _lost(task, f"{type(exc).__name__}: {exc}")
+                record(p, out)
+
         try:
             while todo or inflight or suspects:
+                ok = True
                 if suspects:                       # after a worker died: one at a time
                     if not inflight:
-                        p, task = suspects.popleft()
-                        inflight[runner.executor.submit(evaluate, task)] = (p, task, True)
+                        ok = submit(suspects, True)
                 else:
-                    while todo and len(inflight) < runner.slots:
-                        p, task = todo.popleft()
-                        inflight[runner.executor.submit(evaluate, task)] = (p, task, False)
-                finished, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+                    while ok and todo and len(inflight) < runner.slots:
+                        ok = submit(todo, False)
                 broken = []
-                for fut in finished:
-                    p, task, alone = inflight.pop(fut)
-                    try:
-                        out = fut.result()
-                    except BrokenProcessPool as exc:
-                        broken.append((p, task, alone, exc))
-                        continue
-                    except Exception as exc:       # noqa: BLE001 - KilledWorker, pickling
-                        out = _lost(task, f"{type(exc).__name__}: {exc}")
-                    record(p, out)
-                if broken:
-                    for fut in list(inflight):     # the rest of the pool went down with it
-                        p, task, alone = inflight.pop(fut)
-                        broken.append((p, task, alone, None))
-                    if not runner.restartable:
-                        for p, task, _, exc in broken:
-                            record(p, _lost(task, f"BrokenProcessPool: the executor broke "
-                                                  f"while running this point ({exc})"))
-                        raise SweepError("the executor broke (a worker process died); the "
-                                         "points that were running are recorded as failed; "
-                                         "rerun with --retry-failed")
-                    runner.restart()
-                    for p, task, alone, exc in broken:
-                        if alone:
-                            record(p, _lost(task, "WorkerDied: the worker process died while "
-                                                  "running this point alone (killed, "
-                                                  "crashed or out of memory)"))
-                        else:
-                            suspects.append((p, task))
+                if inflight:
+                    finished, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+                    collect(finished, broken)
+                if not (broken or not ok):
+                    continue
+                # a worker died: the pool fails every point in flight (some may have
+                # finished just before); wait for all of them, keep what finished
+                collect(wait(list(inflight)).done, broken)
+                if not runner.restartable:
+                    for p, task, _ in broken:
+                        record(p, _lost(task, "BrokenProcessPool: the executor broke while "
+                                              "running this point (a worker process died)"))
+                    raise SweepError("the executor broke (a worker process died); the points "
+                                     "that were running are recorded as failed; rerun with "
+                                     "--retry-failed")
+                runner.restart()
+                for p, task, alone in broken:
+                    if alone:
+                        record(p, _lost(task, "WorkerDied: the worker process died while "
+                                              "running this point alone (killed, crashed "
+                                              "or out of memory)"))
+                    else:
+                        suspects.append((p, task))
         except KeyboardInterrupt:
             cancel = True
             report.interrupted = True
