@@ -25,7 +25,10 @@ def scene(n):
 
 
 def phases(k):
-    """``k`` drive phases 2 pi j / k, j = 0 .. k-1 (rad); ``[0.0]`` for k = 1."""
+    """``k`` drive phases 2 pi j / k, j = 0 .. k-1 (rad); ``[0.0]`` for k = 1.
+
+    A whole turn: at eps = 0 the phases phi and phi + pi are mirror images and give
+    opposite spins (docs/validation.md, "Sweeps"), so only a whole turn averages them."""
     return [float(2 * np.pi * j / k) for j in range(k)]
 
 

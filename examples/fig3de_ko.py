@@ -133,7 +133,7 @@ def main():
     table = cg.sweep.load(store)
     t = table.where({"protocol.step": PROTOCOL["step"], "protocol.relax": PROTOCOL["relax"],
                      "protocol.average": PROTOCOL["average"]})
-    t = t.where({"drive.phase": 0.0}) if args.phases == 1 else t
+    t = t.where({"drive.phase": phases(args.phases)})
     eps_rows = [r for r in scan_rows(t, n, "model.eps", {"lattice.phi": 0.92})
                 if r["kt"] in args.kt and r["eps"] in eps_grid]
     phi_rows = [r for r in scan_rows(t, n, "lattice.phi", {"model.eps": 0.6})

@@ -177,6 +177,11 @@ def execute(sweep: Sweep, store: str, executor=None, workers: int | None = None,
             _notes(st, report)
             return report
         runner = executor_for(executor, workers)
+        try:
+            runner.probe()
+        except SweepError:
+            runner.close(cancel=True)
+            raise
         report.executor = runner.describe()
         bar = tqdm(total=len(todo), disable=not progress, desc="sweep", unit="point",
                    dynamic_ncols=True)

@@ -22,6 +22,7 @@ import multiprocessing
 import os
 import threading
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 from .grid import SweepError
 
@@ -82,11 +83,26 @@ class Runner:
     def restartable(self) -> bool:
         return self._make is not None
 
+    def probe(self):
+        """Check that a local pool's workers start (run a no-op in one); raise
+        :class:`SweepError` if they die at start-up (e.g. the main module cannot be
+        re-imported by ``spawn``: a script read from stdin)."""
+        if self.kind != "pool":
+            return
+        try:
+            self.executor.submit(os.getpid).result()
+        except BrokenProcessPool:
+            raise SweepError("the worker processes of the local pool die at start-up (they "
+                             "re-import the main module: run the script from a file, guard "
+                             "it with if __name__ == '__main__', or pass executor='serial')"
+                             ) from None
+
     def restart(self):
-        """Replace a broken pool by a new one."""
+        """Replace a broken pool by a new one (and check that it starts)."""
         with contextlib.suppress(Exception):    # it is broken already
             self.executor.shutdown(wait=False, cancel_futures=True)
         self.executor = self._make()
+        self.probe()
 
     def close(self, cancel=False):
         if self.owned:
@@ -104,10 +120,12 @@ class Runner:
                 "executor": type(self.executor).__name__}[self.kind]
 
 
-def _dask_runner(client, closers=()):
+def _dask_runner(client, closers=(), slots=None):
+    """Points in flight: ``slots``, default twice the cluster's worker threads (the
+    scheduler always has the next point at hand)."""
     nthreads = sum(client.nthreads().values()) if client.scheduler_info()["workers"] else 1
-    return Runner(client.get_executor(pure=False), max(1, 2 * nthreads), "dask", True,
-                  closers=closers, threads=nthreads)
+    return Runner(client.get_executor(pure=False), slots or max(1, 2 * nthreads), "dask",
+                  True, closers=closers, threads=nthreads)
 
 
 def _is_dask(obj, name):
@@ -143,9 +161,9 @@ def executor_for(executor=None, workers: int | None = None) -> Runner:
             client = Client(executor, timeout=30)
         except (OSError, TimeoutError) as exc:
             raise SweepError(f"cannot reach the dask scheduler at {executor}: {exc}") from None
-        return _dask_runner(client, closers=(client,))
+        return _dask_runner(client, closers=(client,), slots=workers)
     if _is_dask(executor, "Client"):
-        return _dask_runner(executor)
+        return _dask_runner(executor, slots=workers)
     if _is_dask(executor, "LocalCluster") or hasattr(executor, "scheduler_address"):
         from distributed import Client
         client = Client(executor)

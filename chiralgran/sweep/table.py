@@ -59,15 +59,20 @@ class Table:
         return Table(sub["params"], sub["results"], sub["meta"], self.kinds, self.sweep)
 
     def where(self, conditions: Mapping | None = None, **kw) -> Table:
-        """Rows whose columns equal the given values, e.g.
-        ``t.where({"model.kt": 10.0}, status="done")``."""
+        """Rows whose columns equal the given values (a list: any of them; floats to a
+        relative 1e-12), e.g. ``t.where({"model.kt": 10.0, "drive.phase": [0.0, 3.14159]},
+        status="done")``."""
         mask = np.ones(len(self), bool)
         for name, value in dict(conditions or {}, **kw).items():
             col = self[name]
-            if col.dtype.kind == "f" and isinstance(value, (int, float)):
-                mask &= np.isclose(col, value, rtol=1e-12, atol=0)
-            else:
-                mask &= col == value
+            values = value if isinstance(value, (list, tuple, np.ndarray)) else [value]
+            hit = np.zeros(len(self), bool)
+            for v in values:
+                if col.dtype.kind == "f" and isinstance(v, (int, float)):
+                    hit |= np.isclose(col, v, rtol=1e-12, atol=0)
+                else:
+                    hit |= col == v
+            mask &= hit
         return self._take(np.flatnonzero(mask))
 
     @property
