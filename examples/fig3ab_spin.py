@@ -17,7 +17,7 @@ the figure): the points run on ``--workers`` processes (or a dask cluster,
 ``--fine`` halves the grid steps, ``--phases K`` repeats every point at K drive phases
 (error bars: standard error over the phases).  Prints the numbers, writes
 docs/figures/fig3ab_spin.png and .json.  ~1 min on 2 workers (default grid, 1 phase);
-``--fine --phases 4`` (~720 points) ~8 min:
+``--fine --phases 4`` (668 points) ~6 min:
 
     python examples/fig3ab_spin.py [--n 8] [--equilibrate 200] [--workers 2]
     python examples/fig3ab_spin.py --fine --phases 4 --out docs/figures/fig3ab_spin_sweep.png

@@ -15,7 +15,7 @@ and resumed on a rerun; the figure and JSON are drawn from the store.  ``--fine`
 points between the grid's, ``--phases K`` repeats every point at K drive phases (error
 bars: standard error over the phases).  Prints the numbers, writes
 docs/figures/fig3de_ko.png and .json.  ~1.5 min on 2 workers (default grid, 1 phase);
-``--fine --phases 4`` (~400 points) ~12 min:
+``--fine --phases 4`` (528 points) ~12 min:
 
     python examples/fig3de_ko.py [--n 8] [--workers 2]
     python examples/fig3de_ko.py --fine --phases 4 --out docs/figures/fig3de_ko_sweep.png
@@ -92,6 +92,11 @@ def figure(eps_rows, phi_rows, path):
             lin = np.array([r["linear"] for r in rr])
             pred = np.array([r["Ko_pred"] for r in rr])
             ax.plot(x[lin], ko[lin], "o-", color=c, ms=4, lw=0.8, label=f"Ko, kt={kt:g}")
+            if "Ko_phase_min" in rr[0]:            # spread over the drive phases
+                lo = ko - np.array([r["Ko_phase_min"] for r in rr])
+                hi = np.array([r["Ko_phase_max"] for r in rr]) - ko
+                ax.errorbar(x[lin], ko[lin], yerr=[lo[lin], hi[lin]], fmt="none", ecolor=c,
+                            capsize=2, lw=0.7)
             ax.plot(x[lin], pred[lin], "--", color=c, label=f"mu(1-eps)G, kt={kt:g}")
             if (~lin).any():
                 lo, hi = ko[lin].min(), max(ko[lin].max(), pred[lin].max())
@@ -101,7 +106,8 @@ def figure(eps_rows, phi_rows, path):
         ax.set_xlabel(key)
         ax.set_ylabel("Ko")
         ax.legend(fontsize=7)
-    axes[0].set_title("(d) phi = 0.92", fontsize=9)
+    bars = " (bars: min-max over drive phases)" if "Ko_phase_min" in eps_rows[0] else ""
+    axes[0].set_title(f"(d) phi = 0.92{bars}", fontsize=9)
     axes[1].set_title("(e) eps = 0.6", fontsize=9)
     axes[1].axvline(np.pi / (2 * np.sqrt(3)), color="grey", ls=":", lw=0.8)
     save_figure(fig, path)

@@ -19,15 +19,16 @@ import os
 import time
 
 import numpy as np
-
 from _common import default_out, figure_parser, pyplot, save_figure, write_results
 from _sweep import add_sweep_options, over_phases, phases, run, scene
+
 import chiralgran as cg
 
 OUT = default_out("ko_over_g_kt_sweep")
 KT = [10.0, 12.5, 15.0, 17.5, 20.0, 22.5, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 60.0, 70.0,
       80.0, 90.0, 100.0]
-PROTOCOL = dict(step=1e-6, nsteps=4, relax=50, average=50, equilibrate=200, modes=[2, 3])
+PROTOCOL = {"step": 1e-6, "nsteps": 4, "relax": 50, "average": 50, "equilibrate": 200,
+            "modes": [2, 3]}
 VALUES = ("Ko_over_G", "Ko", "G", "G1", "G2", "Ke", "Omega", "linearity_spread")
 
 
@@ -92,8 +93,8 @@ def main():
         print(f"| {r['phi']:g} | {r['kt']:g} | {r['Ko_over_G']:+.3f} | {spread} | "
               f"{r['G1']:.4f} | {r['G2']:.4f} | {r['Ke']:+.4f} | {r['Omega']:+.2e} |")
     figure(rows, args.out)
-    write_results(args.out, dict(rows=rows, protocol=PROTOCOL, phases=phases(args.phases),
-                                 store=os.path.basename(store)), t0)
+    write_results(args.out, {"rows": rows, "protocol": PROTOCOL, "phases": phases(args.phases),
+                                 "store": os.path.basename(store)}, t0)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ SPIN = {"equilibrate": 20, "average": 10}
 ELASTIC = {"equilibrate": 20, "relax": 5, "average": 5, "nsteps": 2, "step": 1e-6,
            "modes": [2, 3]}
 #: meta columns that describe where and when a point ran (differ between runs)
-RUN_META = {"wall_time", "started", "finished", "pid", "worker", "host", "index"}
+RUN_META = {"wall_time", "cpu_time", "started", "finished", "pid", "worker", "host", "index"}
 
 
 def same_columns(a, b, groups=("params", "results")):
@@ -189,7 +189,7 @@ def test_sigkill_of_the_driver_then_resume_runs_every_point_once(tmp_path):
         with pytest.raises(ProcessLookupError):
             os.kill(int(pid), 0)
     r = subprocess.run(_cli("sweep", path, "--workers", "2", "-q"), capture_output=True,
-                       text=True, timeout=180)
+                       text=True, timeout=180, check=False)
     assert r.returncode == 0, r.stderr
     assert f"{12 - len(before)} done, 0 failed, {len(before)} skipped" in r.stdout
     after = sw.load(store)
@@ -276,7 +276,7 @@ def test_store_has_one_writer_and_failed_writes_leave_it_intact(tmp_path, monkey
 
     def failing(self, name, *a, **kw):
         calls.append(name)
-        if len(calls) > 5:
+        if len(calls) >= 2:                    # after /params, before /results
             raise OSError("disk full (simulated)")
         return real(self, name, *a, **kw)
 

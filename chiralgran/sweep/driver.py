@@ -12,6 +12,7 @@ allowed failures).
 from __future__ import annotations
 
 import collections
+import contextlib
 import datetime
 import time
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -146,7 +147,8 @@ def _lost(task, message):
     """The output of a point whose run was lost (worker died, executor error)."""
     now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="milliseconds")
     meta = dict(status="failed", error=message, traceback="", warnings="",
-                wall_time=float("nan"), started="", finished=now, pid=-1, worker="",
+                wall_time=float("nan"), cpu_time=float("nan"), started="", finished=now,
+                pid=-1, worker="",
                 **dict(provenance(), host=""))
     return {"id": task["id"], "meta": meta, "results": {}}
 
@@ -185,7 +187,7 @@ def execute(sweep: Sweep, store: str, executor=None, workers: int | None = None,
         report.executor = runner.describe()
         bar = tqdm(total=len(todo), disable=not progress, desc="sweep", unit="point",
                    dynamic_ncols=True)
-        inflight, suspects, cancel = {}, collections.deque(), False
+        inflight, suspects, cancel, unwritten = {}, collections.deque(), False, []
 
         def record(p, out):
             old = st.get(p.id)
@@ -193,16 +195,25 @@ def execute(sweep: Sweep, store: str, executor=None, workers: int | None = None,
             meta = dict(point_id=p.id, seed=p.seed, index=p.index, measure=sweep.measure_name,
                         attempts=attempts, **out["meta"])
             row = {"params": dict(p.params), "results": dict(out["results"]), "meta": meta}
-            st.put(row, order, description)
+            st.put(row, write=False)
+            unwritten.append(row)
             if meta["status"] == "done":
                 report.done += 1
             else:
                 report.failed += 1
                 report.failures.append((_label(sweep, p), meta["error"]))
-            bar.update(1)
+
+        def flush():
+            """Write the rows that arrived since the last write (one atomic rewrite)."""
+            if not unwritten:
+                return
+            st.write(order, description)
+            bar.update(len(unwritten))
             bar.set_postfix(done=report.done, failed=report.failed, refresh=False)
-            if on_row is not None:
-                on_row(row)
+            for row in unwritten:
+                if on_row is not None:
+                    on_row(row)
+            unwritten.clear()
 
         def submit(queue, alone):
             """Submit the next point of ``queue``; False (point put back) if the pool is
@@ -240,15 +251,18 @@ def execute(sweep: Sweep, store: str, executor=None, workers: int | None = None,
                 if inflight:
                     finished, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
                     collect(finished, broken)
+                    flush()
                 if not (broken or not ok):
                     continue
                 # a worker died: the pool fails every point in flight (some may have
                 # finished just before); wait for all of them, keep what finished
                 collect(wait(list(inflight)).done, broken)
+                flush()
                 if not runner.restartable:
                     for p, task, _ in broken:
                         record(p, _lost(task, "BrokenProcessPool: the executor broke while "
                                               "running this point (a worker process died)"))
+                    flush()
                     raise SweepError("the executor broke (a worker process died); the points "
                                      "that were running are recorded as failed; rerun with "
                                      "--retry-failed")
@@ -260,10 +274,15 @@ def execute(sweep: Sweep, store: str, executor=None, workers: int | None = None,
                                               "or out of memory)"))
                     else:
                         suspects.append((p, task))
-        except KeyboardInterrupt:
+                flush()
+        except BaseException as exc:
+            with contextlib.suppress(Exception):
+                flush()              # rows that arrived before the exception
             cancel = True
-            report.interrupted = True
-            raise SweepInterrupted(report) from None
+            if isinstance(exc, KeyboardInterrupt):
+                report.interrupted = True
+                raise SweepInterrupted(report) from None
+            raise
         finally:
             bar.close()
             runner.close(cancel=cancel or bool(inflight))

@@ -87,9 +87,12 @@ def _now():
 
 # ---------------------------------------------------------------------- results
 def flatten_results(d: dict, prefix: str = "") -> dict:
-    """A measure's dict -> flat ``name -> scalar``: nested dicts joined with ``.``, arrays
-    element by element with ``_i_j`` suffixes (``C`` (4, 4) -> ``C_0_0`` .. ``C_3_3``;
-    ``C_err`` -> ``C_0_0_err`` ..., so ``X_err`` stays the error of ``X``), ``None`` -> NaN.  Values must be numbers, bools or strings."""
+    """A measure's dict -> flat ``name -> scalar``.
+
+    Nested dicts are joined with ``.``; arrays go element by element with ``_i_j``
+    suffixes (``C`` (4, 4) -> ``C_0_0`` .. ``C_3_3``; ``C_err`` -> ``C_0_0_err`` ..., so
+    ``X_err`` stays the error of ``X``); ``None`` is NaN.  Values must be numbers, bools
+    or strings."""
     out = {}
     for k, v in d.items():
         name = f"{prefix}{k}"
@@ -210,10 +213,11 @@ def evaluate(task: dict) -> dict:
 
     ``meta`` has ``status`` (``"done"`` / ``"failed"``), ``error`` (``"Type: message"`` of
     what the library raised, ``""`` when done), ``traceback``, ``warnings`` (the distinct
-    warnings raised, one per line), ``wall_time`` (s), ``started`` / ``finished`` (UTC ISO
-    8601), ``host``, ``pid``, ``worker`` (dask worker address or ``""``) and
+    warnings raised, one per line), ``wall_time`` and ``cpu_time`` (s; their ratio shows
+    how much of a core the point had), ``started`` / ``finished`` (UTC ISO 8601),
+    ``host``, ``pid``, ``worker`` (dask worker address or ``""``) and
     :func:`provenance`."""
-    started, t0 = _now(), time.perf_counter()
+    started, t0, c0 = _now(), time.perf_counter(), time.process_time()
     results, error, tb = {}, "", ""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -230,7 +234,8 @@ def evaluate(task: dict) -> dict:
         if text not in seen:
             seen.append(text)
     meta = dict(status=status, error=error, traceback=tb, warnings="\n".join(seen),
-                wall_time=time.perf_counter() - t0, started=started, finished=_now(),
+                wall_time=time.perf_counter() - t0, cpu_time=time.process_time() - c0,
+                started=started, finished=_now(),
                 pid=os.getpid(), worker=_worker_name(), **provenance())
     return {"id": task["id"], "meta": meta, "results": results}
 

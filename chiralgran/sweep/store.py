@@ -4,15 +4,17 @@ Layout (format ``chiralgran-sweep`` 1)::
 
     /            attrs: format, format_version, n_rows, sweep (JSON of the last sweep),
                         written_by (chiralgran version), updated (UTC ISO 8601)
-    /params/NAME     (n_rows,)  every parameter of the point (dotted names: model.eps, ...)
-    /results/NAME    (n_rows,)  what the measure returned (X_err: the error of X)
-    /meta/NAME       (n_rows,)  point_id, index, seed, status, error, traceback, warnings,
-                                attempts, measure, wall_time, started, finished, host, pid,
-                                worker, chiralgran_version, engine_id, commit
+    /params      (n_rows,) compound: every parameter of the point (model.eps, ...)
+    /results     (n_rows,) compound: what the measure returned (X_err: the error of X)
+    /meta        (n_rows,) compound: point_id, index, seed, status, error, traceback,
+                 warnings, attempts, measure, wall_time, cpu_time, started, finished,
+                 host, pid, worker, chiralgran_version, engine_id, commit
 
-Every column is one dataset: bool, int64, float64 or UTF-8 strings.  A column that some
-rows lack (e.g. the results of a failed point) is float64 with NaN there (its ``kind``
-attribute keeps the logical type), strings are ``""``.
+Each group is one table (a compound dataset, one field per column: ``f["results"]
+["Omega"]`` is a column, ``f["results"][()]`` a numpy record array); fields are bool,
+int64, float64 or UTF-8 strings.  A column that some rows lack (e.g. the results of a
+failed point) is float64 with NaN there, strings are ``""``; the dataset's ``kinds``
+attribute (JSON) keeps every column's logical type.
 
 Crash safety: the driver is the only writer.  It holds an exclusive lock on
 ``STORE.lock`` (``fcntl.flock``, released by the OS if the driver dies) for the whole
@@ -74,37 +76,34 @@ def _kind(values):
 
 
 def _encode(values, present):
-    """(array, kind) of one column; ``values[i]`` is ignored where not ``present[i]``."""
+    """(numpy dtype, array, kind) of one column; ``values[i]`` is ignored where not
+    ``present[i]``."""
     import h5py
     kind = _kind([v for v, p in zip(values, present) if p])
     complete = all(present)
     if kind in ("str", "json"):
         enc = (lambda v: v) if kind == "str" else json.dumps
-        data = np.array([enc(v) if p else ("" if kind == "str" else "null")
-                         for v, p in zip(values, present)], dtype=object)
-        return data.astype(h5py.string_dtype()), kind
+        blank = "" if kind == "str" else "null"
+        data = np.array([enc(v) if p else blank for v, p in zip(values, present)],
+                        dtype=object)
+        return h5py.string_dtype(), data, kind
     if complete and kind == "bool":
-        return np.array(values, dtype=bool), kind
+        return np.dtype(bool), np.array(values, dtype=bool), kind
     if complete and kind == "int":
-        return np.array(values, dtype=np.int64), kind
-    return np.array([float(v) if p else math.nan for v, p in zip(values, present)],
-                    dtype=np.float64), kind
+        return np.dtype(np.int64), np.array(values, dtype=np.int64), kind
+    return np.dtype(np.float64), np.array([float(v) if p else math.nan for v, p in
+                                           zip(values, present)], dtype=np.float64), kind
 
 
-def _decode(ds):
-    """Python values of a stored column (``None`` where missing) and its kind."""
-    kind = ds.attrs.get("kind", "float")
-    if isinstance(kind, bytes):
-        kind = kind.decode()
-    raw = ds[()]
-    if kind == "str":
-        return [v.decode() if isinstance(v, bytes) else str(v) for v in raw], kind
-    if kind == "json":
-        return [json.loads(v.decode() if isinstance(v, bytes) else v) for v in raw], kind
+def _decode(raw, kind):
+    """Python values of a stored column (``None`` where missing)."""
+    if kind in ("str", "json"):
+        vals = [v.decode() if isinstance(v, bytes) else str(v) for v in raw]
+        return [json.loads(v) for v in vals] if kind == "json" else vals
     if raw.dtype == np.float64 and kind in ("bool", "int"):
         cast = bool if kind == "bool" else int
-        return [None if math.isnan(v) else cast(v) for v in raw], kind
-    return [v.item() for v in raw], kind
+        return [None if math.isnan(v) else cast(v) for v in raw]
+    return [v.item() for v in raw]
 
 
 def read_columns(path):
@@ -132,18 +131,12 @@ def read_columns(path):
         for g in GROUPS:
             cols[g] = {}
             if g in f:
-                order = json.loads(f[g].attrs.get("order", "[]"))
-                names = order if set(order) == set(f[g].keys()) else sorted(f[g].keys())
-                for name in names:
-                    ds = f[g][name]
-                    kind = ds.attrs.get("kind", "float")
-                    cols[g][ds.attrs.get("name", name)] = (ds[()], kind.decode() if
-                                                           isinstance(kind, bytes) else kind)
+                ds = f[g]
+                kinds = json.loads(ds.attrs.get("kinds", "{}"))
+                table = ds[()]
+                for name in table.dtype.names:
+                    cols[g][name] = (table[name], kinds.get(name, "float"))
     return attrs, cols
-
-
-def _dataset_name(name):
-    return name.replace("/", "\u2215")
 
 
 class ResultStore:
@@ -223,26 +216,15 @@ class ResultStore:
 
     # -------------------------------------------------------------- rows
     def _read(self):
-        import h5py
-        read_columns(self.path)                  # format checks
-        with h5py.File(self.path, "r") as f:
-            self.attrs = {k: (v.decode() if isinstance(v, bytes) else v)
-                          for k, v in f.attrs.items()}
-            n = int(f.attrs["n_rows"])
-            rows = [{g: {} for g in GROUPS} for _ in range(n)]
-            for g in GROUPS:
-                if g not in f:
-                    continue
-                order = json.loads(f[g].attrs.get("order", "[]"))
-                if set(order) != set(f[g].keys()):
-                    order = sorted(f[g].keys())
-                for dname in order:
-                    ds = f[g][dname]
-                    name = ds.attrs.get("name", dname)
-                    values, _ = _decode(ds)
-                    for r, v in zip(rows, values):
-                        if v is not None:
-                            r[g][name] = v
+        attrs, cols = read_columns(self.path)
+        self.attrs = attrs
+        n = int(attrs["n_rows"])
+        rows = [{g: {} for g in GROUPS} for _ in range(n)]
+        for g in GROUPS:
+            for name, (raw, kind) in cols[g].items():
+                for r, v in zip(rows, _decode(raw, kind)):
+                    if v is not None:
+                        r[g][name] = v
         for r in rows:
             self.rows[r["meta"]["point_id"]] = r
 
@@ -255,14 +237,18 @@ class ResultStore:
         r = self.rows.get(pid)
         return None if r is None else r["meta"].get("status")
 
-    def put(self, row, order=None, sweep=None):
+    def put(self, row, order=None, sweep=None, write=True):
         """Add or replace a row (``row["meta"]["point_id"]`` is its key; ``None`` values
-        are missing) and rewrite the store atomically.  ``order`` maps point ids to their position in the current
-        sweep (rows sort by it; rows of other sweeps follow in their stored order);
-        ``sweep`` is the JSON-ready description stored in the attributes."""
+        are missing) and rewrite the store atomically.
+
+        ``order`` maps point ids to their position in the current sweep (rows sort by it;
+        rows of other sweeps follow in their stored order); ``sweep`` is the JSON-ready
+        description stored in the attributes; with ``write=False`` the caller writes
+        (once for several rows)."""
         row = {g: {k: v for k, v in row[g].items() if v is not None} for g in GROUPS}
         self.rows[row["meta"]["point_id"]] = row
-        self.write(order, sweep)
+        if write:
+            self.write(order, sweep)
 
     def write(self, order=None, sweep=None):
         """Write every row to a temporary file and move it over the store."""
@@ -291,21 +277,24 @@ class ResultStore:
                 if "sweep" in self.attrs:
                     f.attrs["sweep"] = self.attrs["sweep"]
                 for g in GROUPS:
-                    grp = f.create_group(g)
                     names = []
                     for r in rows:
                         for name in r[g]:
                             if name not in names:
                                 names.append(name)
-                    grp.attrs["order"] = json.dumps([_dataset_name(n) for n in names])
+                    if not names or not rows:
+                        continue
+                    fields, kinds = [], {}
                     for name in names:
                         present = [name in r[g] for r in rows]
-                        values = [r[g].get(name) for r in rows]
-                        data, kind = _encode(values, present)
-                        ds = grp.create_dataset(_dataset_name(name), data=data)
-                        ds.attrs["kind"] = kind
-                        if _dataset_name(name) != name:
-                            ds.attrs["name"] = name
+                        dt, data, kinds[name] = _encode([r[g].get(name) for r in rows],
+                                                        present)
+                        fields.append((name, dt, data))
+                    table = np.empty(len(rows), dtype=[(n, dt) for n, dt, _ in fields])
+                    for name, _, data in fields:
+                        table[name] = data
+                    ds = f.create_dataset(g, data=table)
+                    ds.attrs["kinds"] = json.dumps(kinds)
             fd = os.open(tmp, os.O_RDONLY)
             try:
                 os.fsync(fd)
