@@ -7,21 +7,32 @@ the dynamics parameters (dt, scheme, step count, overlap limit), the ``atoms`` c
 pbc, the library version and a format version.  Resuming continues bit for bit.
 
 File format: an uncompressed ``.npz`` (zip) archive with a JSON member ``meta`` and one
-member ``state.<key>`` per engine-state entry.  Files are written atomically (temporary
-file in the same folder, flush, fsync, ``os.replace``), so a crash while writing never
-damages the previous checkpoint at that path.  Zip CRCs detect truncation and corruption.
+member ``state.<key>`` per engine-state entry.  Files are written atomically
+(:func:`chiralgran.runfiles.atomic_output`: temporary file in the same folder, fsync,
+``os.replace``), so a crash while writing never damages the previous checkpoint at that
+path.  Zip CRCs detect truncation and corruption.
 """
 from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 
 import numpy as np
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "Checkpointer", "save_checkpoint",
-           "load_checkpoint", "load_dynamics", "drive_to_dict", "drive_from_dict"]
+from .runfiles import atomic_output
+
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "CheckpointError",
+    "Checkpointer",
+    "drive_from_dict",
+    "drive_to_dict",
+    "load_checkpoint",
+    "load_dynamics",
+    "save_checkpoint",
+]
 
 FORMAT = "chiralgran-checkpoint"
 #: (major, minor) written.  2.0 added the frame of the rotational drag
@@ -116,29 +127,6 @@ def _meta(dyn, extra):
     }
 
 
-def _fsync_dir(folder):
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def _file_mode(path):
-    """Permissions for the new file: those of the file it replaces, else 0o666 & ~umask."""
-    try:
-        return os.stat(path).st_mode & 0o777
-    except OSError:
-        mask = os.umask(0)
-        os.umask(mask)
-        return 0o666 & ~mask
-
-
 def save_checkpoint(path, dyn, extra=None):
     """Write the full state of ``dyn`` to ``path`` atomically.  Returns the path.
 
@@ -156,23 +144,8 @@ def save_checkpoint(path, dyn, extra=None):
     arrays = {f"state.{k}": np.asarray(v) for k, v in state.items()}
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".",
-                               suffix=".tmp")
-    try:
-        os.chmod(tmp, _file_mode(path))
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    _fsync_dir(folder)
+    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
     return path
 
 
@@ -192,6 +165,19 @@ def _check_version(meta, path):
             f"version that wrote it, or restart the run from its scene file")
 
 
+def _file_kind(head):
+    """What a file that is not a zip archive looks like, from its first bytes."""
+    if head.startswith(b"\x89HDF"):
+        return "an HDF5 file, e.g. a trajectory"
+    if head.startswith(b"\x93NUM"):
+        return "a .npy array"
+    try:
+        head.decode("utf-8")
+        return "a text file"
+    except UnicodeDecodeError:
+        return "not a zip archive"
+
+
 def load_checkpoint(path):
     """Read a checkpoint: returns ``(meta, state)``.
 
@@ -201,6 +187,15 @@ def load_checkpoint(path):
     path = os.fspath(path)
     if not os.path.exists(path):
         raise CheckpointError(f"checkpoint {path} does not exist")
+    if os.path.isdir(path):
+        raise CheckpointError(f"{path} is a folder, not a checkpoint")
+    with open(path, "rb") as fh:
+        head = fh.read(4)
+    if head and not head.startswith(b"PK"):
+        what = _file_kind(head)
+        raise CheckpointError(f"{path} is not a chiralgran checkpoint ({what}); give the "
+                              "run's .ckpt file, written by `chiralgran run` or "
+                              "dyn.checkpoint(...)")
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
@@ -255,9 +250,9 @@ def load_dynamics(path, cls=None, nthreads=None, **kwargs):
     atoms.calc = ChiralGranular(**cpar,
                                 nthreads=meta.get("nthreads") if nthreads is None else nthreads)
     dm = meta["dynamics"]
-    opts = dict(drive=drive_from_dict(meta["drive"]), loads=_loads_from_list(meta["loads"]),
-                scheme=dm["scheme"], affine_start=False, check_timestep=False,
-                max_overlap=dm["max_overlap"])
+    opts = {"drive": drive_from_dict(meta["drive"]), "loads": _loads_from_list(meta["loads"]),
+            "scheme": dm["scheme"], "affine_start": False, "check_timestep": False,
+            "max_overlap": dm["max_overlap"]}
     if "initial_overlap" in inspect.signature(cls.__init__).parameters:
         opts["initial_overlap"] = None      # the state was accepted when it was written
     opts.update(kwargs)

@@ -13,9 +13,9 @@ Every point is one row of a sweep store (``chiralgran.sweep``, measure ``"elasti
 ``fig3de_ko.h5`` next to the figure), run on ``--workers`` processes or a dask cluster
 and resumed on a rerun; the figure and JSON are drawn from the store.  ``--fine`` adds
 points between the grid's, ``--phases K`` repeats every point at K drive phases (error
-bars: standard error over the phases).  Prints the numbers, writes
-docs/figures/fig3de_ko.png and .json.  ~1.5 min on 2 workers (default grid, 1 phase);
-``--fine --phases 4`` (528 points) ~12 min:
+bars: min-max over the phases).  Prints the numbers, writes figures/fig3de_ko.png, .json
+and .h5 (docs: ``--out docs/figures/fig3de_ko.png``).  ~1.5 min on 2 workers (default
+grid, 1 phase); ``--fine --phases 4`` (528 points) ~12 min:
 
     python examples/fig3de_ko.py [--n 8] [--workers 2]
     python examples/fig3de_ko.py --fine --phases 4 --out docs/figures/fig3de_ko_sweep.png

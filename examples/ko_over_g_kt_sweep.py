@@ -11,7 +11,8 @@ sensitivity table's converged rows, whose numbers the phase-0 points reproduce.
 
 Every point is one row of the sweep store ``ko_over_g_kt_sweep.h5`` next to the figure
 (``chiralgran.sweep``, resumable); the figure and JSON are drawn from the store.  Writes
-docs/figures/ko_over_g_kt_sweep.png and .json.  ~6 min on 2 workers (17 kt x 4 phases):
+figures/ko_over_g_kt_sweep.png, .json and .h5 (docs: ``--out
+docs/figures/ko_over_g_kt_sweep.png``).  ~4 min on 2 workers (17 kt x 4 phases):
 
     python examples/ko_over_g_kt_sweep.py [--phases 4] [--workers 2] [--phi 0.92]
 """

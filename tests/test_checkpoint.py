@@ -8,13 +8,19 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+from h5compare import assert_same_h5
 
 import chiralgran as cg
-from chiralgran.checkpoint import (FORMAT_VERSION, Checkpointer, CheckpointError,
-                                   load_checkpoint)
+from chiralgran.checkpoint import (
+    FORMAT_VERSION,
+    Checkpointer,
+    CheckpointError,
+    load_checkpoint,
+)
 from chiralgran.h5md import H5MDReader, H5MDWriter
 
 BUILD = textwrap.dedent("""
@@ -40,7 +46,7 @@ BUILD = textwrap.dedent("""
                                  scheme="verlet-predicted" if kind == "steady" else "verlet")
 """)
 NS = {}
-exec(BUILD, NS)
+exec(BUILD, NS)  # noqa: S102 - the same source is the child script below
 make = NS["make"]
 
 CHILD = BUILD + textwrap.dedent("""
@@ -99,19 +105,12 @@ def _resume_and_compare(tmp_path, kind, ckpt, h5, total, killed_at):
     ref.run(total)
     wref.close()
     _state_equal(dyn, ref)
-    ii, jj, _, s, st, _, _ = dyn.pair_history()
-    assert np.count_nonzero(st) > 0 and np.any(s != 0)      # history was exercised
-    # the appended trajectory equals the uninterrupted one frame by frame
-    with H5MDReader(h5) as a, H5MDReader(tmp_path / "ref.h5") as b:
-        assert np.array_equal(a.steps, b.steps)
-        for name in ("position", "velocity", "angle", "angular_velocity", "box/edges"):
-            va = a.file[f"particles/all/{name}/value"][:]
-            vb = b.file[f"particles/all/{name}/value"][:]
-            assert np.array_equal(va, vb), name
-        for k in (0, len(a) // 2, len(a) - 1):
-            ca, cb = a.contacts(k), b.contacts(k)
-            for f in ("i", "j", "s", "state"):
-                assert np.array_equal(ca[f], cb[f]), f
+    c = dyn.contacts()
+    assert len(c.i) > 0 and np.any(c.s != 0)                # history was exercised
+    # the appended trajectory equals the uninterrupted one: every dataset, frame by frame
+    # (positions ... contact forces, observables and their step/time, still hard links)
+    names = assert_same_h5(h5, tmp_path / "ref.h5")
+    assert "chiralgran/contacts/fn" in names and "observables/strain/step" in names
 
 
 KINDS = ["oscillatory", "steady", "boundary"]
@@ -122,7 +121,9 @@ TOTAL, EVERY = 700, 37
 def killed_runs(tmp_path_factory):
     """One child per drive, run in parallel, each SIGKILLing itself at a random step."""
     runs, procs = {}, {}
-    rng = random.Random()
+    seed = random.SystemRandom().randrange(2**32)
+    print(f"killed_runs: kill steps drawn with random.Random({seed})")   # to reproduce
+    rng = random.Random(seed)
     for kind in KINDS:
         d = tmp_path_factory.mktemp(kind)
         kill_at = rng.randint(EVERY + 1, TOTAL - 2)
@@ -160,7 +161,9 @@ def test_killed_by_parent_mid_run(tmp_path):
         deadline = time.time() + 30
         while not ckpt.exists() and time.time() < deadline:
             time.sleep(0.01)
-        time.sleep(random.uniform(0.2, 0.6))
+        seed = random.SystemRandom().randrange(2**32)
+        print(f"SIGKILL after random.Random({seed}).uniform(0.2, 0.6) s")   # to reproduce
+        time.sleep(random.Random(seed).uniform(0.2, 0.6))
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
@@ -201,10 +204,10 @@ def test_truncated_checkpoint(ckpt, keep):
 
 
 def test_corrupted_checkpoint(ckpt):
-    raw = bytearray(open(ckpt, "rb").read())
+    raw = bytearray(Path(ckpt).read_bytes())
     mid = len(raw) // 3
     raw[mid:mid + 64] = bytes(64)
-    open(ckpt, "wb").write(bytes(raw))
+    Path(ckpt).write_bytes(bytes(raw))
     with pytest.raises(CheckpointError, match="truncated or corrupt"):
         load_checkpoint(ckpt)
 
@@ -228,7 +231,7 @@ def test_not_a_checkpoint(tmp_path, ckpt):
 def test_crash_during_write_keeps_previous(tmp_path, monkeypatch):
     dyn = make("oscillatory")
     path = dyn.checkpoint(tmp_path / "a.ckpt")
-    before = open(path, "rb").read()
+    before = Path(path).read_bytes()
     dyn.run(10)
 
     def boom(fh, **arrays):
@@ -238,7 +241,7 @@ def test_crash_during_write_keeps_previous(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         dyn.checkpoint(path)
     monkeypatch.undo()
-    assert open(path, "rb").read() == before
+    assert Path(path).read_bytes() == before
     assert os.listdir(tmp_path) == ["a.ckpt"]          # no temporary file left behind
     assert load_checkpoint(path)[0]["dynamics"]["nsteps"] == 0
 
@@ -285,8 +288,10 @@ def test_checkpoint_keeps_rotational_drag_frame_and_old_files_mean_lab(tmp_path)
     with open(old, "wb") as fh:
         np.savez(fh, **data)
     back = load_dynamics(old)
-    assert back.calc.parameters["rotational_drag"] == "lab" and not back.get_state()["rdrag_flow"]
+    assert back.calc.parameters["rotational_drag"] == "lab"
+    assert not back.get_state()["rdrag_flow"]
     ref = load_dynamics(tmp_path / "lab.ckpt")
     back.run(30)
     ref.run(30)
-    assert np.array_equal(back.atoms.arrays["angular_velocities"], ref.atoms.arrays["angular_velocities"])
+    assert np.array_equal(back.atoms.arrays["angular_velocities"],
+                          ref.atoms.arrays["angular_velocities"])

@@ -71,11 +71,24 @@ def test_h5md_layout_and_roundtrip(tmp_path):
     assert [a.info["step"] for a in read_h5md(path, "::5")] == [0, 100, 200]
     with H5MDReader(path) as r:
         c = r.contacts(-1)
-        i, j, _, s, st, fn, ft = dyn.pair_history()
-        m = st != 0
-        assert np.array_equal(c["i"], i[m]) and np.array_equal(c["s"], s[m])
-        assert np.array_equal(c["fn"], fn[m]) and np.all(np.abs(c["fn"]) > 0)
-        assert np.all(np.isnan(r.contacts(0)["fn"]))     # no pair forces before the writer
+        ref = dyn.contacts()                # the closed contacts of the last state
+        for name in ("i", "j", "s", "state", "fn", "ft"):
+            assert np.array_equal(c[name], getattr(ref, name)), name
+        assert len(c["i"]) > 0 and np.all(np.abs(c["fn"]) > 0)
+        # every frame has its forces, the first included (they are the state's)
+        assert all(np.all(np.isfinite(r.contacts(k)["fn"])) for k in range(len(r)))
+        # two code paths: at frame 0 the particle forces (calculator, full-step velocities,
+        # no substrate drag) are the sums of the stored pair forces fn n + ft t on i, -on j
+        c0, f0 = r.contacts(0), frames[0]
+        cell = cg.Cell(f0.cell.array[:2, :2], (True, True))
+        rij = cell.minimum_image(f0.positions[c0["i"], :2] - f0.positions[c0["j"], :2])
+        n = rij / np.linalg.norm(rij, axis=1)[:, None]
+        fij = c0["fn"][:, None] * n + c0["ft"][:, None] * np.column_stack([-n[:, 1], n[:, 0]])
+        total = np.zeros((len(f0), 2))
+        np.add.at(total, c0["i"], fij)
+        np.add.at(total, c0["j"], -fij)
+        assert len(c0["i"]) > 0
+        assert np.allclose(total, f0.get_forces()[:, :2], rtol=0, atol=1e-12)
 
 
 def test_h5md_append_and_resume_truncation(tmp_path):
@@ -100,6 +113,36 @@ def test_h5md_append_and_resume_truncation(tmp_path):
         H5MDWriter(path, cg.build.triangular_lattice(4, 4, 0.9), mode="a")
 
 
+def test_h5md_append_repairs_a_file_with_separate_clocks(tmp_path):
+    """chiralgran <= 0.1.0 recovered a killed writer's file group by group, which gave the
+    observables and contacts their own copies of step/time that then stopped growing: an
+    appending writer makes them the shared datasets again, and the reader's steps match."""
+    from h5compare import assert_shared_clock
+    dyn = make()
+    path = tmp_path / "run.h5"
+    w = H5MDWriter(path, dyn.atoms, dyn=dyn, contacts=True)
+    dyn.attach(w, interval=10)
+    dyn.run(30)
+    w.close()
+    dyn.observers.clear()
+    with h5py.File(path, "a") as f:                  # what the old recovery produced
+        for g in ("observables/strain", "chiralgran/contacts", "particles/all/angle"):
+            for name in ("step", "time"):
+                data = f[g][name][()]
+                del f[g][name]
+                f[g].create_dataset(name, data=data, maxshape=(None,), chunks=(1024,))
+    with pytest.raises(AssertionError, match="is not the shared"):
+        assert_shared_clock(path)
+    w = H5MDWriter(path, dyn.atoms, dyn=dyn, mode="a", contacts=True)
+    dyn.attach(w, interval=10)
+    dyn.run(20)
+    w.close()
+    assert len(assert_shared_clock(path)) == 2 * (6 + 1 + 4 + 1)
+    with H5MDReader(path) as r:
+        steps, _, value = r.observable("strain")
+        assert list(steps) == list(r.steps) == [0, 10, 20, 30, 40, 50] and len(value) == 6
+
+
 def test_h5md_frames_survive_sigkill(tmp_path):
     script = tmp_path / "child.py"
     script.write_text(textwrap.dedent(f"""
@@ -115,7 +158,7 @@ def test_h5md_frames_survive_sigkill(tmp_path):
     """))
     path = tmp_path / "k.h5"
     proc = subprocess.run([sys.executable, str(script), str(path)], capture_output=True,
-                          timeout=60)
+                          timeout=60, check=False)
     assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
     frames = read_h5md(path)
     assert [f.info["step"] for f in frames] == list(range(0, 57, 7))
@@ -134,15 +177,63 @@ def test_extxyz_roundtrip(tmp_path):
     back = ase.io.read(tmp_path / "a.extxyz", ":")
     assert len(back) == 2
     b = back[-1]
-    for key in ("radii", "angles", "angular_velocities"):
-        assert np.allclose(b.arrays[key], dyn.atoms.arrays[key], rtol=0, atol=1e-7), key
+    # full precision: every double comes back bit for bit
+    for key in ("radii", "angles", "angular_velocities", "torques"):
+        ref = dyn.atoms.arrays.get(key, dyn.atoms.calc.results.get(key))
+        assert np.array_equal(b.arrays[key], ref), key
     assert np.array_equal(b.arrays["Radius"], dyn.atoms.arrays["radii"])
-    assert np.allclose(b.arrays["Spin"], dyn.atoms.arrays["angular_velocities"], atol=1e-7)
-    assert np.allclose(b.positions, dyn.atoms.positions, atol=1e-7)
-    assert np.allclose(b.get_forces(), dyn.atoms.get_forces(), atol=1e-7)
-    assert np.allclose(b.cell.array, dyn.atoms.cell.array, atol=1e-7)
+    assert np.array_equal(b.arrays["Spin"], dyn.atoms.arrays["angular_velocities"])
+    assert np.array_equal(b.positions, dyn.atoms.positions)
+    assert np.array_equal(b.get_momenta(), dyn.atoms.get_momenta())
+    assert np.array_equal(b.get_forces(), dyn.atoms.get_forces())
+    assert np.array_equal(b.cell.array, dyn.atoms.cell.array)
     assert list(b.pbc) == [True, True, False]
-    assert "Radius" in open(tmp_path / "a.extxyz").readlines()[1]
+    # tiny and huge values are kept (8 decimals made a force of 3e-15 zero)
+    tiny = dyn.atoms.copy()
+    tiny.arrays["angular_velocities"][:3] = [3e-15, -1.2345678901234567e-300, 1e300]
+    write_extxyz(tmp_path / "t.extxyz", tiny)
+    assert np.array_equal(ase.io.read(tmp_path / "t.extxyz").arrays["angular_velocities"],
+                          tiny.arrays["angular_velocities"])
+    assert "Radius" in (tmp_path / "a.extxyz").read_text().splitlines()[1]
+
+
+def test_extxyz_export_is_atomic(tmp_path, monkeypatch):
+    """While an export is being written the target keeps its previous content (a reader
+    never sees a partial frame), and a failed export leaves it and no temporary behind."""
+    import builtins
+    dyn = make()
+    frames = [dyn.atoms.copy() for _ in range(3)]
+    path = tmp_path / "run.extxyz"
+    path.write_text("previous export\n")
+    seen = []
+    real_open = builtins.open
+
+    def spying_open(file, mode="r", *a, **kw):
+        fh = real_open(file, mode, *a, **kw)
+        if "w" in mode and os.fspath(file) != os.fspath(path):
+            seen.append(path.read_text())          # what a reader sees during the write
+        return fh
+    monkeypatch.setattr(builtins, "open", spying_open)
+    write_extxyz(path, frames)
+    monkeypatch.undo()
+    assert seen and all(t == "previous export\n" for t in seen)
+    assert len(__import__("ase.io").io.read(path, ":")) == 3
+    good = path.read_bytes()
+
+    import ase.io.extxyz
+    real, calls = ase.io.extxyz.output_column_format, []
+
+    def second_frame_fails(*a, **kw):              # Ctrl-C after the first frame
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+    monkeypatch.setattr(ase.io.extxyz, "output_column_format", second_frame_fails)
+    with pytest.raises(KeyboardInterrupt):
+        write_extxyz(path, frames)
+    monkeypatch.undo()
+    assert path.read_bytes() == good
+    assert sorted(os.listdir(tmp_path)) == ["run.extxyz"]
 
 
 # ---------------------------------------------------------------------- viewer
@@ -158,6 +249,7 @@ def recorded_frames(tmp_path, steps, interval=20):
 
 def test_view_png_and_gif(tmp_path):
     from chiralgran.view import quantity, save_animation, save_png
+    assert cg.view.save_png is save_png and cg.gsd.read_gsd     # importable from the package
     frames = recorded_frames(tmp_path, 60)
     d = quantity(frames[2], "dangle", frames[1])
     assert np.allclose(d, (frames[2].arrays["angles"] - frames[1].arrays["angles"]) / 1.0)
@@ -170,6 +262,82 @@ def test_view_png_and_gif(tmp_path):
     assert (tmp_path / "a.png").stat().st_size > 1000
     from PIL import Image
     assert Image.open(tmp_path / "a.gif").n_frames == len(frames)
+
+
+def test_view_reads_only_the_frames_it_draws(tmp_path, capsys, monkeypatch):
+    """`chiralgran view` of one frame of a 31-frame file reads that frame (and, for
+    dangle, its predecessor); an animation of ::10 reads those 4; a GIF shows a progress
+    bar of the frames encoded on a terminal."""
+    from chiralgran.view import save_animation
+    recorded_frames(tmp_path, 600)
+    read = []
+    real = H5MDReader._frame
+    monkeypatch.setattr(H5MDReader, "_frame", lambda self, k: read.append(k) or real(self, k))
+    h5 = str(tmp_path / "v.h5")
+    assert cli_data.main(["view", h5, "--frame", "7", "-o", str(tmp_path / "a.png"), "-q"]) == 0
+    assert read == [7]
+    read.clear()
+    assert cli_data.main(["view", h5, "--color", "dangle", "-o", str(tmp_path / "b.png"),
+                          "-q"]) == 0
+    assert sorted(read) == [29, 30]
+    read.clear()
+    assert cli_data.main(["view", h5, "--gif", str(tmp_path / "a.gif"), "--frames", "::10",
+                          "-q"]) == 0
+    assert read == [0, 10, 20, 30]
+    capsys.readouterr()
+    frames = read_h5md(h5, "::10")
+    save_animation(frames, tmp_path / "c.gif", progress=True)
+    err = capsys.readouterr().err
+    assert "c.gif" in err and "4/4" in err and "frame" in err
+
+
+def test_dangle_without_a_previous_frame_says_what_it_draws(tmp_path):
+    """The first frame has no angle change: it is drawn as the spin and its title and
+    colour bar say so; later frames are the angle change."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from chiralgran.view import render
+    frames = recorded_frames(tmp_path, 40)
+    fig, ax = plt.subplots()
+    _, coll = render(frames[0], color="dangle", ax=ax)
+    assert "no previous frame" in ax.get_title()
+    assert "no previous frame" in fig.axes[-1].get_ylabel()
+    assert np.array_equal(coll.get_array()[:len(frames[0])],
+                          frames[0].arrays["angular_velocities"])
+    fig2, ax2 = plt.subplots()
+    _, coll2 = render(frames[1], color="dangle", prev=frames[0], ax=ax2)
+    assert "no previous frame" not in ax2.get_title()
+    assert fig2.axes[-1].get_ylabel() == "angle change / time between frames"
+    dth = (frames[1].arrays["angles"] - frames[0].arrays["angles"]) / 1.0
+    assert np.allclose(coll2.get_array()[:len(frames[1])], dth)
+    plt.close("all")
+
+
+def test_info_shows_point_loads_and_the_example_scene_runs(tmp_path, capsys, monkeypatch):
+    """The shipped example scene (`chiralgran demo --write-scene`) runs; point loads
+    given in a scene are recorded in the trajectory's parameters and the checkpoint,
+    and `chiralgran info` prints them."""
+    from chiralgran import cli
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["demo", "--write-scene", "-q"]) == 0
+    assert cli.main(["demo", "--write-scene", "-q"]) == 2           # exists
+    capsys.readouterr()
+    text = (tmp_path / "scene.toml").read_text()
+    assert text == cli.example_scene() and load_scene("scene.toml")["model"]["eps"] == 0.6
+    (tmp_path / "scene.toml").write_text(text + "\n[[loads]]\nindices = [3, 17]\n"
+                                         "force = [0.001, 0.0]\ntorque = 0.0005\n")
+    assert cli.main(["run", "scene.toml", "--steps", "200", "-q"]) == 0
+    want = [{"indices": [3, 17], "force": [[0.001, 0.0]] * 2, "torque": [0.0005] * 2}]
+    for f in ("run.h5", "run.ckpt"):
+        assert cli.main(["info", f, "--json"]) == 0
+        d = json.loads(capsys.readouterr().out)
+        got = d["parameters"]["loads"] if f == "run.h5" else d["loads"]
+        assert got == want, f
+    assert cli.main(["info", "run.h5"]) == 0
+    assert ("loads: [indices=[3, 17], force=[[0.001, 0], [0.001, 0]], torque=[0.0005, 0.0005]]"
+            in capsys.readouterr().out)
 
 
 def test_view_mp4(tmp_path):
@@ -227,11 +395,12 @@ checkpoint_interval = 100
     ('[lattice]\nnx = 4\nny = 4', r"missing key 'scene.lattice.phi'"),
     ('[lattice]\nnx = "4"\nny = 4\nphi = 0.9', r"scene.lattice.nx must be an integer"),
     ('[drive]\ntype = "oscilatory"', r"did you mean 'oscillatory'"),
-    ('[drive]\ntype = "steady"\namplitude = 0.1', r"'scene.drive.amplitude' does not apply "
-                                                  r"to drive type 'steady'.*rate"),
+    ('[drive]\ntype = "steady"\namplitude = 0.1', (r"'scene.drive.amplitude' does not apply "
+                                                  r"to drive type 'steady'.*rate")),
     ('[drive]\ntype = "oscillatory"\namplitude = 0.1', r"missing key 'scene.drive.period'"),
     ('[run]\ndt = 0.01\nsteps = -1', r"scene.run.steps must be >= 0"),
-    ('[model]\nrotational_drag = "fluid"', r"scene.model.rotational_drag must be 'flow' .* or 'lab'"),
+    ('[model]\nrotational_drag = "fluid"',
+     r"scene.model.rotational_drag must be 'flow' .* or 'lab'"),
     ('[[loads]]\nforce = [1.0, 0.0]', r"missing key 'scene.loads\[0\].indices'"),
     ('[[loads]]\nindices = [0]\nforse = [1.0, 0.0]',
      r"unknown key 'scene.loads\[0\].forse' \(did you mean 'force'\?\)"),
@@ -284,7 +453,8 @@ def test_cli_run_info_resume_view(tmp_path, capsys):
 def test_cli_blow_up(tmp_path, capsys):
     scene = tmp_path / "scene.toml"
     scene.write_text(SCENE.format(dt=1.5, check="false").replace("phi = 0.93", "phi = 0.95")
-                     .replace("steps = 300", "steps = 5000"))
+                     .replace("steps = 300", "steps = 5000")
+                     .replace("period = 10.0", "period = 15.0"))    # whole steps of dt
     assert cli_data.main(["run", str(scene), "-q"]) == 1
     err = capsys.readouterr().err
     assert "blew up: step" in err and "particles" in err and "last good checkpoint" in err
@@ -323,6 +493,7 @@ def test_scene_loads_act_on_the_discs():
     """[[loads]] become PointLoads: a constant force on one disc of a frictionless,
     undriven lattice changes the total momentum by F t exactly."""
     import tomllib
+
     from chiralgran.scene import build_scene
     data = tomllib.loads("""
 [lattice]
