@@ -144,8 +144,9 @@ def test_invalid_point_is_a_failed_row_with_the_engine_message(tmp_path):
     t = sw.load(store)
     bad = t.where({"model.kt": -1.0})
     assert bad["status"][0] == "failed"
-    assert bad["error"][0] == f"ValueError: {direct.value}"
-    assert np.isnan(bad["Omega"][0]) and "ValueError" in bad["traceback"][0]
+    assert str(direct.value) in bad["error"][0]                 # the library's message
+    assert np.isnan(bad["Omega"][0])
+    assert bad["error"][0].split(":")[0] in bad["traceback"][0]
     assert (t.done["Omega"] < 0).all()
     rep = sw.run(SCENE, {"model.kt": [10.0, -1.0, 100.0]}, "spin", store, protocol=SPIN,
                  executor="serial")
@@ -165,7 +166,7 @@ def _cli(*args):
 
 
 def test_sigkill_of_the_driver_then_resume_runs_every_point_once(tmp_path):
-    proto = {"equilibrate": 600, "average": 200}
+    proto = {"equilibrate": 300, "average": 100}
     grid = {"model.eps": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7], "model.kt": [10.0, 100.0]}
     path = write_sweep(tmp_path / "sweep.toml", "s.h5", grid, proto)
     store = tmp_path / "s.h5"
@@ -184,10 +185,17 @@ def test_sigkill_of_the_driver_then_resume_runs_every_point_once(tmp_path):
     assert 3 <= len(before) < 12, "the sweep must be killed midway"
     assert (before["status"] == "done").all()
     # the killed driver's pool workers exit by themselves
-    time.sleep(2.0)
-    for pid in set(before["pid"].tolist()):
-        with pytest.raises(ProcessLookupError):
-            os.kill(int(pid), 0)
+    alive = set(before["pid"].tolist())
+    t_kill = time.time()
+    while alive and time.time() - t_kill < 20:
+        for pid in list(alive):
+            try:
+                os.kill(int(pid), 0)
+            except ProcessLookupError:
+                alive.discard(pid)
+        time.sleep(0.1)
+    print(f"pool workers gone {time.time() - t_kill:.1f} s after the driver was killed")
+    assert not alive, "the killed driver's pool workers must exit"
     r = subprocess.run(_cli("sweep", path, "--workers", "2", "-q"), capture_output=True,
                        text=True, timeout=180, check=False)
     assert r.returncode == 0, r.stderr

@@ -227,7 +227,8 @@ def evaluate(task: dict) -> dict:
         except Exception as exc:           # noqa: BLE001 - every point error is recorded
             status = "failed"
             error = f"{type(exc).__name__}: {exc}"
-            tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)[-8:])
+            lines = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+            tb = "\n".join(lines.splitlines()[-40:])
     seen = []
     for w in caught:
         text = f"{w.category.__name__}: {w.message}"
