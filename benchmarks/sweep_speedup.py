@@ -65,7 +65,8 @@ def timed_sweep(kind, folder, workers, tag):
     t = cg.sweep.load(store)
     assert rep.done == len(t) == 16, rep.summary()
     return {"kind": kind, "wall": wall, "cluster_start": t_start,
-                "point_time": float(np.sum(t["wall_time"])), "store": store}
+            "point_time": float(np.sum(t["wall_time"])),
+            "cpu_time": float(np.sum(t["cpu_time"])), "store": store}
 
 
 def write_cost(folder, nrows=200):

@@ -44,34 +44,23 @@ except ImportError:                     # pragma: no cover - Windows: no lock
 __all__ = ["FORMAT", "FORMAT_VERSION", "GROUPS", "ResultStore", "read_columns"]
 
 FORMAT = "chiralgran-sweep"
+_MISSING = object()
 FORMAT_VERSION = 1
 GROUPS = ("params", "results", "meta")
 
 
+_KIND_OF_TYPE = {bool: "bool", np.bool_: "bool", int: "int", float: "float", str: "str"}
+
+
 def _kind(values):
     """Logical type of the present values of a column."""
-    kinds = set()
-    for v in values:
-        if isinstance(v, bool):
-            kinds.add("bool")
-        elif isinstance(v, int):
-            kinds.add("int")
-        elif isinstance(v, float):
-            kinds.add("float")
-        elif isinstance(v, str):
-            kinds.add("str")
-        else:
-            kinds.add("json")
+    kinds = {_KIND_OF_TYPE.get(t, "json") for t in {type(v) for v in values}}
     if not kinds:
         return "float"
-    if kinds <= {"bool"}:
-        return "bool"
-    if kinds <= {"bool", "int"}:
-        return "int"
-    if kinds <= {"bool", "int", "float"}:
-        return "float"
-    if kinds == {"str"}:
-        return "str"
+    for kind, allowed in (("bool", {"bool"}), ("int", {"bool", "int"}),
+                          ("float", {"bool", "int", "float"}), ("str", {"str"})):
+        if kinds <= allowed:
+            return kind
     return "json"
 
 
@@ -79,7 +68,7 @@ def _encode(values, present):
     """(numpy dtype, array, kind) of one column; ``values[i]`` is ignored where not
     ``present[i]``."""
     import h5py
-    kind = _kind([v for v, p in zip(values, present) if p])
+    kind = _kind([v for v, p in zip(values, present) if p] if not all(present) else values)
     complete = all(present)
     if kind in ("str", "json"):
         enc = (lambda v: v) if kind == "str" else json.dumps
@@ -91,6 +80,8 @@ def _encode(values, present):
         return np.dtype(bool), np.array(values, dtype=bool), kind
     if complete and kind == "int":
         return np.dtype(np.int64), np.array(values, dtype=np.int64), kind
+    if complete:
+        return np.dtype(np.float64), np.array(values, dtype=np.float64), kind
     return np.dtype(np.float64), np.array([float(v) if p else math.nan for v, p in
                                            zip(values, present)], dtype=np.float64), kind
 
@@ -277,18 +268,14 @@ class ResultStore:
                 if "sweep" in self.attrs:
                     f.attrs["sweep"] = self.attrs["sweep"]
                 for g in GROUPS:
-                    names = []
-                    for r in rows:
-                        for name in r[g]:
-                            if name not in names:
-                                names.append(name)
+                    names = list(dict.fromkeys(name for r in rows for name in r[g]))
                     if not names or not rows:
                         continue
                     fields, kinds = [], {}
                     for name in names:
-                        present = [name in r[g] for r in rows]
-                        dt, data, kinds[name] = _encode([r[g].get(name) for r in rows],
-                                                        present)
+                        values = [r[g].get(name, _MISSING) for r in rows]
+                        present = [v is not _MISSING for v in values]
+                        dt, data, kinds[name] = _encode(values, present)
                         fields.append((name, dt, data))
                     table = np.empty(len(rows), dtype=[(n, dt) for n, dt, _ in fields])
                     for name, _, data in fields:
