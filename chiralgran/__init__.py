@@ -8,7 +8,7 @@ Layers (as in jax-md / LAMMPS, docs/architecture.md): :mod:`chiralgran.cell` (sp
 :mod:`chiralgran.build` (builders).  See docs/model.md for every equation.
 """
 from . import (analysis, build, checkpoint, checks, defaults, export, gsd, h5md, measure,
-               observe, strain, theory, view)
+               observe, strain, sweep, theory, view)
 from .calculator import ChiralGranular
 from .cell import Cell
 from .drives import BoundaryShear, Drive, NoDrive, OscillatoryShear, SteadyShear
@@ -17,7 +17,7 @@ from .dynamics import Contacts, DrivenDynamics, PointLoad, SimulationError, Time
 __version__ = "0.1.0"
 
 __all__ = ["analysis", "build", "checkpoint", "checks", "defaults", "export", "gsd", "h5md",
-           "measure", "observe", "strain", "theory", "view",
+           "measure", "observe", "strain", "sweep", "theory", "view",
            "ChiralGranular", "Cell", "Drive", "NoDrive", "OscillatoryShear", "SteadyShear",
            "BoundaryShear", "DrivenDynamics", "Contacts", "PointLoad", "SimulationError",
            "TimestepWarning", "__version__"]

@@ -14,7 +14,7 @@ import sys
 import time
 import warnings
 
-from . import cli_data
+from . import cli_data, cli_sweep
 from .defaults import MODEL, MODULI_SCENE, ROTATIONAL_DRAG_FRAMES, SENSE_RULES, TRUNCATIONS
 
 __all__ = ["DEFAULT_SCENE", "build_parser", "example_scene", "main", "moduli_record"]
@@ -238,7 +238,7 @@ def cmd_demo(args):
 
 
 # ---------------------------------------------------------------------- registry
-COMMANDS = [_add_moduli, _add_demo, cli_data.add_subparsers]
+COMMANDS = [_add_moduli, _add_demo, cli_data.add_subparsers, cli_sweep.add_subparser]
 
 
 def build_parser():
