@@ -160,9 +160,15 @@ def test_lammps_reads_the_written_file(tmp_path):
     a = packing()
     write_lammps_data(tmp_path / "a.data", a)
     (tmp_path / "side.py").write_text(LAMMPS_SIDE)
+    env = dict(os.environ)
+    if exe == sys.executable:
+        # the PyPI lammps package loads the mpich library of its environment's lib folder
+        lib = os.path.join(sys.prefix, "lib")
+        env["LD_LIBRARY_PATH"] = os.pathsep.join(
+            p for p in (lib, env.get("LD_LIBRARY_PATH", "")) if p)
     proc = subprocess.run([exe, str(tmp_path / "side.py"), str(tmp_path / "a.data"),
                            str(tmp_path / "lammps.data")], capture_output=True, text=True,
-                          timeout=120, check=False)
+                          timeout=120, check=False, env=env)
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout.strip().splitlines()[-1])
     assert got["n"] == len(a)
