@@ -16,7 +16,8 @@ both schemes.
   run stops with SimulationError (non-finite state or overlap > 1 radius) or the peculiar
   speed ends above 0.01 (stable runs: ~1e-5).
 * collision: two equal discs (R = 1), oblique impact (normal speed 0.1, tangential 0.1,
-  spins 0), mu = 1000 (the contact sticks) - unstable if the run errors or the kinetic energy after separation exceeds
+  spins 0), mu = 1000 (the contact sticks) - unstable if the run errors or the kinetic
+  energy after separation exceeds
   the energy before (the model only dissipates).
 
 Bisection on dt in [0.3, 3] x estimate to 0.5 %, assuming one stable/unstable boundary.
@@ -35,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 import chiralgran as cg
+from chiralgran._inspect import view
 from chiralgran import theory
 from chiralgran.dynamics import SimulationError
 
@@ -57,9 +59,9 @@ def lattice_stable(dt, kt, scheme, steps=3000, mu=1e3):
         dyn.run(steps)
     except SimulationError:
         return False
-    e = dyn.engine
+    e = view(dyn)
     L = e.velocity_gradient(0)
-    rref = np.array([e.rrefx, e.rrefy])
+    rref = e.rref
     pec = e.vel - (e.pos - rref) @ L.T
     return bool(np.isfinite(pec).all() and np.abs(pec).max() < 1e-2)
 
@@ -76,7 +78,7 @@ def collision_stable(dt, kt, scheme, mu=1e3):
         dyn.run(int(np.ceil(30.0 / dt)))
     except SimulationError:
         return False
-    e = dyn.engine
+    e = view(dyn)
     ke = 0.5 * (e.mass * (e.vel ** 2).sum(1)).sum() + 0.5 * (e.inertia * e.omega ** 2).sum()
     gap = np.linalg.norm(e.pos[0] - e.pos[1]) - 2.0
     return bool(np.isfinite(ke) and ke <= ke0 * (1 + 1e-9) and gap > 0)

@@ -1,8 +1,9 @@
 """``chiralgran`` command line.
 
 Subcommands: ``moduli`` (elastic tensor of a driven lattice, chiral vs passive),
-``demo`` (emergent spin of a driven chiral lattice), and the data commands ``run``, ``resume``,
-``info``, ``view`` (:mod:`chiralgran.cli_data`).  Each subcommand registers itself through a
+``demo`` (emergent spin of a driven chiral lattice; ``--write-scene`` writes the example
+scene file), and the data commands ``run``, ``resume``, ``info``, ``export``, ``view``
+(:mod:`chiralgran.cli_data`).  Each subcommand registers itself through a
 ``_add_<name>(subparsers)`` function that sets ``func``; add new ones to ``COMMANDS``.
 """
 from __future__ import annotations
@@ -12,10 +13,11 @@ import os
 import sys
 import time
 import warnings
-from . import cli_data
-from .defaults import MODULI_SCENE, ROTATIONAL_DRAG_FRAMES
 
-__all__ = ["main", "build_parser", "DEFAULT_SCENE"]
+from . import cli_data, cli_sweep
+from .defaults import MODEL, MODULI_SCENE, ROTATIONAL_DRAG_FRAMES, SENSE_RULES, TRUNCATIONS
+
+__all__ = ["DEFAULT_SCENE", "build_parser", "example_scene", "main", "moduli_record"]
 
 #: the documented default scene of ``chiralgran moduli`` (docs/validation.md)
 DEFAULT_SCENE = MODULI_SCENE
@@ -30,11 +32,21 @@ def _scene_args(p, defaults=DEFAULT_SCENE):
     g.add_argument("--kt", type=float, default=d["kt"], help="tangential spring")
     g.add_argument("--zeta-n", type=float, default=d["zeta_n"], help="normal dashpot")
     g.add_argument("--zeta-t", type=float, default=d["zeta_t"], help="tangential dashpot")
-    g.add_argument("--zeta", type=float, default=0.0, help="translational substrate drag")
-    g.add_argument("--zeta-r", type=float, default=0.0, help="rotational substrate drag")
-    g.add_argument("--rotational-drag", choices=ROTATIONAL_DRAG_FRAMES, default="flow",
+    g.add_argument("--zeta", type=float, default=MODEL["zeta"],
+                   help="translational substrate drag")
+    g.add_argument("--zeta-r", type=float, default=MODEL["zeta_r"],
+                   help="rotational substrate drag")
+    g.add_argument("--rotational-drag", choices=ROTATIONAL_DRAG_FRAMES,
+                   default=MODEL["rotational_drag"],
                    help="frame of the rotational drag: relative to the rotation of the "
                         "sheared medium (flow, default) or to the lab (docs/model.md)")
+    g.add_argument("--sense", choices=SENSE_RULES, default=MODEL["sense"],
+                   help="chiral-sense rule of the sliding threshold: the trial force "
+                        "(force, default; main text) or the contact-point velocity "
+                        "(velocity; the SM's wording), docs/model.md")
+    g.add_argument("--truncation", choices=TRUNCATIONS, default=MODEL["truncation"],
+                   help="what the Coulomb cap truncates: the whole tangential force "
+                        "(total, default) or the spring only (spring)")
     g.add_argument("--phi", type=float, default=d["phi"], help="packing fraction")
     g.add_argument("--nx", type=int, default=d["nx"], help="discs per row")
     g.add_argument("--ny", type=int, default=d["ny"], help="rows (even)")
@@ -44,7 +56,7 @@ def _scene_args(p, defaults=DEFAULT_SCENE):
     g.add_argument("--equilibrate", type=int, default=d["equilibrate"],
                    help="periods driven before measuring (default %(default)s)")
     g.add_argument("--threads", type=int, default=None, help="OpenMP threads")
-    g.add_argument("--quiet", action="store_true", help="no progress bar, less output")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress bar, less output")
 
 
 def _scene(args, eps):
@@ -52,7 +64,7 @@ def _scene(args, eps):
     return lattice_scene(args.nx, args.ny, phi=args.phi, eps=eps, mu=args.mu, kt=args.kt,
                          kn=args.kn, zeta_n=args.zeta_n, zeta_t=args.zeta_t, zeta=args.zeta,
                          zeta_r=args.zeta_r, rotational_drag=args.rotational_drag,
-                         nthreads=args.threads)
+                         sense=args.sense, truncation=args.truncation, nthreads=args.threads)
 
 
 def _progress_on(args):
@@ -86,7 +98,9 @@ def _add_moduli(sub):
     o.add_argument("--json", action="store_true", help="print the JSON to stdout")
     o.add_argument("--out", default="moduli_out", help="output directory")
     o.add_argument("--no-figure", action="store_true", help="do not write the PNG")
-    p.set_defaults(func=cmd_moduli)
+    o.add_argument("--overwrite", action="store_true",
+                   help="replace moduli.json / stress_strain.png in --out (default: refuse)")
+    p.set_defaults(func=cli_data._guard(cmd_moduli))
 
 
 def _measure(args, eps):
@@ -99,8 +113,35 @@ def _measure(args, eps):
     return et.compute(_scene(args, eps))
 
 
+def moduli_record(chiral, passive, settings, caught=(), wall_time=None):
+    """The one schema of ``moduli.json`` (``chiralgran moduli``) and of
+    ``fig2b_moduli.json`` (examples/fig2b_stress_strain.py), documented in docs/data.md:
+    the chiral :meth:`ElasticTensor.to_dict` at the top level, ``passive`` (the same for
+    the passive system, or absent), ``settings`` (of the run: the command-line options or
+    the script's scene and protocol), ``warnings`` (their
+    messages) and ``total_wall_time`` (s)."""
+    data = chiral.to_dict()
+    data["settings"] = dict(settings)
+    if passive is not None:
+        data["passive"] = passive.to_dict()
+    data["warnings"] = [str(getattr(x, "message", x)) for x in caught]
+    if wall_time is not None:
+        data["total_wall_time"] = float(wall_time)
+    return data
+
+
+def _moduli_outputs(args):
+    js = os.path.join(args.out, "moduli.json")
+    png = None if args.no_figure else os.path.join(args.out, "stress_strain.png")
+    return js, png
+
+
 def cmd_moduli(args):
     from .results import plot_stress_strain, to_json, write_json
+    from .runfiles import atomic_output, check_outputs
+    js, png = _moduli_outputs(args)
+    check_outputs({"--out/moduli.json": js, "--out/stress_strain.png": png},
+                  args.overwrite)                  # before the measurement, not after
     t0 = time.perf_counter()
     caught = []
     with warnings.catch_warnings(record=True) as w:
@@ -108,23 +149,23 @@ def cmd_moduli(args):
         chiral = _measure(args, args.eps)
         passive = None if args.no_passive else _measure(args, args.passive_eps)
         caught = list(w)
-    data = chiral.to_dict()
-    data["cli"] = {k: v for k, v in vars(args).items() if k != "func"}
-    if passive is not None:
-        data["passive"] = passive.to_dict()
-    data["warnings"] = [str(x.message) for x in caught]
-    data["total_wall_time"] = time.perf_counter() - t0
+    data = moduli_record(chiral, passive, {k: v for k, v in vars(args).items()
+                                           if k not in ("func", "out")},
+                         caught, time.perf_counter() - t0)
     os.makedirs(args.out, exist_ok=True)
-    jpath = write_json(data, os.path.join(args.out, "moduli.json"))
+    with atomic_output(js) as tmp:
+        write_json(data, tmp)
+    jpath = js
     fig = None
-    if not args.no_figure and 3 in chiral.modes:
+    if png and 3 in chiral.modes:
         res, lab = [chiral], [f"chiral eps={args.eps:g}"]
         if passive is not None:
             res.append(passive)
             lab.append(f"passive eps={args.passive_eps:g}")
-        fig = plot_stress_strain(res, lab, os.path.join(args.out, "stress_strain.png"),
-                                 title=f"{chiral.n_particles} discs, phi={args.phi:g}, "
-                                 f"kt={args.kt:g}, gamma_d={args.amplitude:g}")
+        with atomic_output(png) as tmp:
+            plot_stress_strain(res, lab, tmp, title=f"{chiral.n_particles} discs, "
+                               f"phi={args.phi:g}, kt={args.kt:g}, gamma_d={args.amplitude:g}")
+        fig = png
     if args.json:
         print(to_json(data))
         return 0
@@ -134,7 +175,9 @@ def cmd_moduli(args):
         par = r.parameters
         drag = (f", zeta={par['zeta']:g}, zeta_r={par['zeta_r']:g} "
                 f"({par['rotational_drag']} frame)" if par["zeta"] or par["zeta_r"] else "")
-        print(f"== {name}: eps={par['eps']:g}{drag}, N={r.n_particles}, "
+        law = "" if (par["sense"], par["truncation"]) == (MODEL["sense"], MODEL["truncation"]) \
+            else f", sense={par['sense']}, truncation={par['truncation']}"
+        print(f"== {name}: eps={par['eps']:g}{drag}{law}, N={r.n_particles}, "
               f"{r.wall_time:.1f} s")
         print(r.summary())
     for x in caught:
@@ -151,10 +194,33 @@ def _add_demo(sub):
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     _scene_args(p, dict(DEFAULT_SCENE, nx=16, ny=16))
     p.add_argument("--average", type=int, default=100, help="periods measured")
-    p.set_defaults(func=cmd_demo)
+    p.add_argument("--write-scene", metavar="PATH", nargs="?", const="scene.toml",
+                   help="write the example scene file shipped with chiralgran (default "
+                        "scene.toml) for `chiralgran run`, and exit")
+    p.add_argument("--overwrite", action="store_true",
+                   help="let --write-scene replace an existing file")
+    p.set_defaults(func=cli_data._guard(cmd_demo))
+
+
+def example_scene():
+    """Text of the example scene file shipped with chiralgran (``chiralgran/data``)."""
+    from importlib.resources import files
+    return (files("chiralgran") / "data" / "scene.toml").read_text()
+
+
+def _write_scene(args):
+    from .runfiles import atomic_output, check_outputs
+    check_outputs({"--write-scene": args.write_scene}, args.overwrite)
+    with atomic_output(args.write_scene) as tmp, open(tmp, "w") as fh:
+        fh.write(example_scene())
+    if not args.quiet:
+        print(f"wrote {args.write_scene}; run it with `chiralgran run {args.write_scene}`")
+    return 0
 
 
 def cmd_demo(args):
+    if args.write_scene:
+        return _write_scene(args)
     from .measure import EmergentSpin
     sp = EmergentSpin(amplitude=args.amplitude, period=args.period, dt=args.dt,
                       equilibrate=args.equilibrate, average=args.average,
@@ -164,7 +230,7 @@ def cmd_demo(args):
           f"{sp.mean * args.period / (2 * 3.141592653589793):+.3e} turns per period), "
           f"particle std {sp.std:.2e}")
     if not args.quiet:
-        y, om, cnt = sp.layer_profile()
+        y, om, _ = sp.layer_profile()
         print("layer profile (y, Omega):")
         for yy, oo in zip(y, om):
             print(f"  {yy:8.3f}  {oo:+.5e}")
@@ -172,7 +238,7 @@ def cmd_demo(args):
 
 
 # ---------------------------------------------------------------------- registry
-COMMANDS = [_add_moduli, _add_demo, cli_data.add_subparsers]
+COMMANDS = [_add_moduli, _add_demo, cli_data.add_subparsers, cli_sweep.add_subparser]
 
 
 def build_parser():

@@ -7,7 +7,7 @@ the default scene).  After ``--equilibrate`` periods the state is stored; then f
 deformation, (b) isotropic compression e0 = -strain and (c) pure shear e3 = +strain the
 state is restored, the step strain applied (history kept), the lattice relaxed
 ``--relax`` periods and one period recorded at every time step from the per-pair forces
-(``engine.store_pair``, ``engine.pairs()``).  The tangential panels carry the sliding
+(``dyn.record_contacts``, ``dyn.pair_history()``).  The tangential panels carry the sliding
 thresholds -mu(1-eps)|f_n| (smooth sense, dashed) and +mu(1+eps)|f_n| (rough sense,
 dash-dotted); ft is the component along t = z x n, n pointing from the neighbour to the
 centre (the same scalar as in the pair list), and a contact slides in the smooth sense
@@ -19,7 +19,8 @@ Printed: the mean normal force per contact of the undeformed lattice (paper ~1.4
 kn (2R - a); per neighbour the cycle-averaged fn, ft and sliding fractions; the changes
 under each strain, with the paper's effective tangential force mu(1-eps) Delta<|fn|> for
 comparison; and the stress of the cycle-averaged forces split into normal and tangential
-parts.  Writes docs/figures/forces_one_cycle.png and .json.  ~10 s:
+parts.  Writes figures/forces_one_cycle.png and .json (docs: ``--out
+docs/figures/forces_one_cycle.png``).  ~5 s (measured 3 s):
 
     python examples/forces_one_cycle.py [--strain 1e-3] [--relax 50]
 """
@@ -31,12 +32,12 @@ import numpy as np
 
 import chiralgran as cg
 from chiralgran.build import lattice_spacing
-from chiralgran.measure import clone_state, restore_state
 from chiralgran.build import lattice_scene
 from chiralgran.results import write_json
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-OUT = os.path.join(HERE, "..", "docs", "figures", "forces_one_cycle.png")
+from _common import default_out
+
+OUT = default_out("forces_one_cycle")
 CASES = (("a", "no deformation", None), ("b", "isotropic compression e0", 0),
          ("c", "pure shear e3", 3))
 
@@ -44,29 +45,29 @@ CASES = (("a", "no deformation", None), ("b", "isotropic compression e0", 0),
 def record_cycle(dyn, centre, nsp):
     """One period at every step: per neighbour (by particle index) fn, ft, state and the
     bond vector r_c - r_j; plus the mean |fn| over all contacts of the lattice."""
-    eng = dyn.engine
-    eng.store_pair = True
+    dyn.record_contacts(True)
     rec = dict(t=[], nb={}, all_fn=[])
 
     def obs():
-        ii, jj, kk, ss, st, fn, ft = eng.pairs()
+        ii, jj, kk, ss, st, fn, ft = dyn.pair_history()
         on = fn != 0.0
-        rec["t"].append(eng.t)
+        rec["t"].append(dyn.time)
         rec["all_fn"].append(np.abs(fn[on]).mean() if on.any() else 0.0)
-        H = eng.get_cell()[0]
+        H = dyn.atoms.cell.array[:2, :2].T
         Hinv = np.linalg.inv(H)
         sel = np.nonzero(on & ((ii == centre) | (jj == centre)))[0]
         for k in sel:
             j = int(jj[k] if ii[k] == centre else ii[k])
-            d = eng.pos[centre] - eng.pos[j]          # r_c - r_j, minimum image
+            pos = dyn.atoms.positions[:, :2]
+            d = pos[centre] - pos[j]          # r_c - r_j, minimum image
             f = d @ Hinv.T
             d = (f - np.round(f)) @ H.T
-            rec["nb"].setdefault(j, []).append((eng.t, fn[k], ft[k], int(st[k]), d[0], d[1]))
+            rec["nb"].setdefault(j, []).append((dyn.time, fn[k], ft[k], int(st[k]), d[0], d[1]))
 
     dyn.attach(obs, interval=1)
     dyn.run(nsp)
     dyn.observers.pop()
-    eng.store_pair = False
+    dyn.record_contacts(False)
     t = np.array(rec["t"])
     nbs = {}
     for j, rows in rec["nb"].items():
@@ -147,14 +148,15 @@ def main():
     dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(1e-3, 1.0))
     nsp = 100
     dyn.run(args.equilibrate * nsp)
-    S0 = clone_state(dyn.engine)
+    S0 = dyn.get_state()
     area_per = np.pi * R**2 / args.phi
     a0 = lattice_spacing(args.phi, R)
     f_affine = kn * (2 * R - a0)
-    data = dict(params=vars(args), kn_2R_minus_a=f_affine, cases={})
+    data = dict(params={k: v for k, v in vars(args).items() if k != "out"},
+                kn_2R_minus_a=f_affine, cases={})
     res = {}
     for key, label, mode in CASES:
-        restore_state(dyn, S0)
+        dyn.set_state(S0)
         if mode is not None:
             dyn.apply_strain(mode, -args.strain if mode == 0 else args.strain)
         dyn.run(args.relax * nsp)
@@ -224,6 +226,7 @@ def main():
     figure(res, order, mu, eps, args, f_affine, args.out)
     data["mean_abs_fn_undeformed"] = base["mean_fn"]
     js = os.path.splitext(args.out)[0] + ".json"
+    os.makedirs(os.path.dirname(os.path.abspath(js)), exist_ok=True)
     write_json(data, js)
     print(f"wrote {args.out} and {js} ({time.time() - t0:.0f} s)")
 

@@ -101,8 +101,9 @@ def _fire(pos, contacts, fmax, steps, maxstep, dt=0.1, dtmax=1.0, nmin=5, finc=1
     return pos, bool(np.max(np.einsum("ij,ij->i", F, F)) < fmax * fmax)
 
 
-def relax(atoms, max_overlap=0.05, fmax=None, steps=20000, kn=1.0, maxstep=None,
-          logfile=None, optimizer="fire"):
+def relax(atoms, max_overlap: float = 0.05, fmax: float | None = None, steps: int = 20000,
+          kn: float = 1.0, maxstep: float | None = None, logfile=None,
+          optimizer: str = "fire") -> float:
     """Relax overlaps in place with FIRE until the deepest one is below ``max_overlap``.
 
     Parameters
