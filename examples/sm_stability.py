@@ -2,8 +2,11 @@
 mu(1-eps); the steady mean |psi6| against mu(1-eps) for mu = 1 ... 4 at eps = 0.6 (paper:
 a transition near mu(1-eps) = 1.1; at mu = 4, Ko ~ 1.6 G).
 
-Each point is :func:`stability_point` (one parameter point -> dict of numbers; a sweep
-engine can call it directly): a polycrystal of about 1,000 discs (4 grains, phi = 0.90,
+The points run through :func:`chiralgran.sweep.run` (a local process pool, or a dask
+cluster with ``--scheduler``): the scene is :func:`polycrystal_dynamics` (one parameter
+point -> a driven polycrystal), the measure :func:`order_series` (mean |psi6| and defects
+every ``sample`` periods).  :func:`stability_point` is the same point as one function call.
+The scene is a polycrystal of about 1,000 discs (4 grains, phi = 0.90,
 kt = 10, no drag) driven 10^3 periods, mean |psi6| averaged over the last 20 % of the
 samples.  mu = 1, 1.5, 2, 2.5, 2.75, 3, 3.25, 3.5, 4 with three seeds at gamma_d = 1e-2
 (where the polycrystal evolves within 10^3 periods, fig4a_healing.py), one seed at the
@@ -13,18 +16,21 @@ kt, at which the lattice at mu = 4 has the paper's Ko = 1.6 G).  The transition 
 seeds).  Also Ko / G of the perfect lattice at mu = 4, eps = 0.6 (8x8, the default
 protocol, modes e2 and e3) at kt = 10 and 100.
 
-Writes sm_stability.png and .json into ``--out`` (default ./sm_stability); finished points
-are kept in sm_stability_points.json.  ~25 min on one core:
+Writes sm_stability.png and .json into ``--out`` (default ./sm_stability); the points are
+kept in the sweep store sm_stability.h5 there (a rerun resumes it; ``--from-store`` only
+redraws).  ~45 min of CPU, 25 min on 2 workers:
 
     nice -n 10 python examples/sm_stability.py --out docs/figures
 """
 
 import os
+import sys
 import time
 
 import numpy as np
 from _common import pyplot, save_figure
-from _crystal_runs import POLY, PointStore, parser, polycrystal_point, save_json
+from _crystal_runs import POLY, PointStore, build_polycrystal, parser, polycrystal_point, save_json
+from _sweep import add_sweep_options
 
 import chiralgran as cg
 
@@ -78,6 +84,42 @@ def stability_point(
         "psi6": r["psi6_mean_abs"],
         "wall_s": r["wall_s"],
     }
+
+
+def polycrystal_dynamics(mu, eps=0.6, amplitude=1e-2, n=1000, grains=4, phi=0.90, kt=10.0,
+                         seed=1):
+    """The sweep's scene: the polycrystal of :data:`BASE` at one point, with its
+    calculator and the oscillatory drive (T_d = 1, dt = 0.01), as a DrivenDynamics."""
+    b = dict(BASE, mu=mu, eps=eps, amplitude=amplitude, n=n, grains=grains, phi=phi, kt=kt)
+    atoms = build_polycrystal(n, phi, grains, seed, b["min_distance"], b["max_overlap"])
+    atoms.calc = cg.ChiralGranular(kt=kt, mu=mu, eps=eps, zeta=b["zeta"], zeta_r=b["zeta_r"],
+                                   nthreads=1)
+    return cg.DrivenDynamics(atoms, b["dt"], drive=cg.OscillatoryShear(amplitude, b["period"]))
+
+
+def order_series(dyn, periods=1000, sample=10, steady_fraction=0.2):
+    """The sweep's measure: drive ``periods`` periods analysing the order every ``sample``
+    periods (:class:`chiralgran.analysis.Defects`); the steady mean |psi6| (mean and std
+    of the last ``steady_fraction`` of the samples), the start values, the defect counts
+    and the series (``psi6_series_k``, ``t_k``)."""
+    from chiralgran.analysis import Defects
+
+    nsp = round(dyn.drive.period / dyn.dt)
+    d = Defects()
+    rows = []
+
+    def observe():
+        s = d.compute(dyn.atoms).summary()
+        rows.append((dyn.time, s["n_defects"], s["psi6_mean_abs"]))
+
+    dyn.attach(observe, interval=nsp * int(sample))
+    dyn.run(nsp * int(periods))
+    r = np.array(rows)
+    tail = r[-max(1, round(steady_fraction * len(r))):]
+    return {"N": len(dyn.atoms), "psi6_steady": float(tail[:, 2].mean()),
+            "psi6_steady_std": float(tail[:, 2].std()), "psi6_start": float(r[0, 2]),
+            "defects_start": float(r[0, 1]), "defects_steady": float(tail[:, 1].mean()),
+            "t": r[:, 0], "psi6_series": r[:, 2]}
 
 
 def lattice_Ko(mu=4.0, eps=0.6, kt=None):
@@ -138,36 +180,64 @@ SWEEPS = (("gd=1e-2, kt=10", 1e-2, 10.0, SEEDS), ("gd=1e-3, kt=10", 1e-3, 10.0, 
 
 
 def point_key(mu, seed, amplitude, kt):
+    """Key of a point in sm_stability_points.json (the same points run one by one through
+    :func:`stability_point` before the sweep store existed)."""
     k = {"mu": mu, "seed": seed, "amplitude": amplitude}
     if kt != 10.0:
         k["kt"] = kt
     return k
 
 
+def rows_from_store(table, amplitude, kt):
+    """The finished points of one sweep as rows (dicts) of the figure and the JSON."""
+    t = table.done.where({"amplitude": amplitude, "kt": kt})
+    rows = []
+    for r in t.rows():
+        k = sorted(int(c.rsplit("_", 1)[1]) for c in r if c.startswith("psi6_series_"))
+        rows.append({"mu": r["mu"], "eps": r["eps"], "mu_minus": r["mu"] * (1 - r["eps"]),
+                     "seed": int(r["seed"]), "amplitude": amplitude, "kt": kt,
+                     "N": int(r["N"]), "psi6_steady": r["psi6_steady"],
+                     "psi6_steady_std": r["psi6_steady_std"], "psi6_start": r["psi6_start"],
+                     "defects_start": r["defects_start"],
+                     "defects_steady": r["defects_steady"], "wall_s": r["wall_time"],
+                     "t": np.array([r[f"t_{i}"] for i in k]),
+                     "psi6": np.array([r[f"psi6_series_{i}"] for i in k])})
+    return sorted(rows, key=lambda r: (r["seed"], r["mu"]))
+
+
 def main():
     ap = parser(__doc__, "sm_stability")
     ap.add_argument("--part", choices=("all", "lattice", "sweeps", "figure"), default="all")
+    add_sweep_options(ap)
     args = ap.parse_args()
     out = os.path.abspath(args.out)
+    os.makedirs(out, exist_ok=True)
     store = PointStore(os.path.join(out, "sm_stability_points.json"))
+    h5 = os.path.join(out, "sm_stability.h5")
     t0 = time.time()
-    if args.part in ("all", "lattice"):
+    if args.part in ("all", "lattice") and not args.from_store:
         store.run(lattice_Ko, {"mu": 4.0, "eps": 0.6}, "lattice Ko at mu = 4, kt = 10")
         store.run(lattice_Ko, {"mu": 4.0, "eps": 0.6, "kt": 100.0}, "lattice, kt = 100")
-    if args.part in ("all", "sweeps"):
+    if args.part in ("all", "sweeps") and not args.from_store:
         for name, amp, kt, seeds in SWEEPS:
-            for seed in seeds:
-                for mu in MUS:
-                    store.run(stability_point, point_key(mu, seed, amp, kt),
-                              f"mu={mu:g} seed={seed} {name}")
+            print(f"== {name}: {len(MUS)} x {len(seeds)} points into {h5}", flush=True)
+            rep = cg.sweep.run(polycrystal_dynamics,
+                               {"mu": list(MUS), "amplitude": [amp], "kt": [kt]},
+                               order_series, h5, seeds=list(seeds),
+                               protocol={"periods": 1000, "sample": 10},
+                               executor=args.scheduler, workers=args.workers,
+                               progress=sys.stderr.isatty())
+            print(f"  sweep: {rep.summary()}", flush=True)
+            for params, err in rep.failures:
+                print(f"  failed: {params}: {err}")
+    table = cg.sweep.load(h5) if os.path.exists(h5) else None
     res = {"base": BASE, "mus": MUS, "seeds": SEEDS,
            "lattice_mu4": {"kt=10": store.get({"mu": 4.0, "eps": 0.6}),
                            "kt=100": store.get({"mu": 4.0, "eps": 0.6, "kt": 100.0})}}
     plt = pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(12, 4.2))
-    for (name, amp, kt, seeds), col in zip(SWEEPS, ("C0", "C3", "C2")):
-        rows = [store.get(point_key(mu, s, amp, kt)) for s in seeds for mu in MUS]
-        rows = [r for r in rows if r is not None]
+    for (name, amp, kt, _seeds), col in zip(SWEEPS, ("C0", "C3", "C2")):
+        rows = rows_from_store(table, amp, kt) if table is not None else []
         if not rows:
             continue
         for r in rows:
@@ -182,7 +252,13 @@ def main():
                         label=f"{name} ({ns} seed{'s' * (ns > 1)})")
         start = np.mean([r["psi6_start"] for r in rows])
         axs[1].axhline(start, color=col, ls=":", lw=0.8)
+        # the same points through the one-function path, where they were run that way
+        old = [(store.get(point_key(r["mu"], r["seed"], amp, kt)), r) for r in rows]
+        diff = [abs(o["psi6_steady"] - r["psi6_steady"]) for o, r in old if o is not None]
         res[name] = {"rows": [{k: r[k] for k in r if k not in ("t", "psi6")} for r in rows],
+                     "points": len(rows),
+                     "function_path": {"points": len(diff),
+                                       "max_abs_diff": max(diff) if diff else None},
                      "psi6_start": start}
         if ns > 1 and min(mean) < start - 0.05:
             x, e = transition(rows)
