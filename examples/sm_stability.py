@@ -16,7 +16,8 @@ kt, at which the lattice at mu = 4 has the paper's Ko = 1.6 G).  The transition 
 seeds).  Also Ko / G of the perfect lattice at mu = 4, eps = 0.6 (8x8, the default
 protocol, modes e2 and e3) at kt = 10 and 100.
 
-Writes sm_stability.png and .json into ``--out`` (default ./sm_stability); the points are
+Writes sm_stability.png and .json into ``--out`` (default ./sm_stability;
+``--fine``: sm_stability_fine.png and .json, ~20 min more on 2 workers); the points are
 kept in the sweep store sm_stability.h5 there (a rerun resumes it; ``--from-store`` only
 redraws).  ~45 min of CPU, 25 min on 2 workers:
 
@@ -36,6 +37,10 @@ import chiralgran as cg
 
 MUS = (1.0, 1.5, 2.0, 2.5, 2.75, 3.0, 3.25, 3.5, 4.0)
 SEEDS = (1, 2, 3)
+#: ``--fine``: mu(1-eps) = 0.4 ... 1.6 in steps of 0.1 and six seeds (the points of the
+#: default grid are reused from the store)
+MUS_FINE = tuple(float(m) for m in np.round(np.arange(1.0, 4.001, 0.25), 2))
+SEEDS_FINE = (1, 2, 3, 4, 5, 6)
 BASE = dict(POLY, n=1000, grains=4, eps=0.6)
 
 
@@ -177,6 +182,8 @@ def transition(rows, rng_seed=0, nboot=400):
 #: the paper's Ko ~ 1.6 G (at kt = 10 its contacts never slide: Ko = 0)
 SWEEPS = (("gd=1e-2, kt=10", 1e-2, 10.0, SEEDS), ("gd=1e-3, kt=10", 1e-3, 10.0, (1,)),
           ("gd=1e-3, kt=100", 1e-3, 100.0, SEEDS))
+SWEEPS_FINE = (("gd=1e-2, kt=10", 1e-2, 10.0, SEEDS_FINE), ("gd=1e-3, kt=10", 1e-3, 10.0, (1,)),
+               ("gd=1e-3, kt=100", 1e-3, 100.0, SEEDS_FINE))
 
 
 def point_key(mu, seed, amplitude, kt):
@@ -188,11 +195,14 @@ def point_key(mu, seed, amplitude, kt):
     return k
 
 
-def rows_from_store(table, amplitude, kt):
-    """The finished points of one sweep as rows (dicts) of the figure and the JSON."""
+def rows_from_store(table, amplitude, kt, mus, seeds):
+    """The finished points of one sweep (``mus`` x ``seeds``) as rows (dicts) of the figure
+    and the JSON."""
     t = table.done.where({"amplitude": amplitude, "kt": kt})
     rows = []
     for r in t.rows():
+        if r["mu"] not in mus or int(r["seed"]) not in seeds:
+            continue
         k = sorted(int(c.rsplit("_", 1)[1]) for c in r if c.startswith("psi6_series_"))
         rows.append({"mu": r["mu"], "eps": r["eps"], "mu_minus": r["mu"] * (1 - r["eps"]),
                      "seed": int(r["seed"]), "amplitude": amplitude, "kt": kt,
@@ -208,8 +218,12 @@ def rows_from_store(table, amplitude, kt):
 def main():
     ap = parser(__doc__, "sm_stability")
     ap.add_argument("--part", choices=("all", "lattice", "sweeps", "figure"), default="all")
+    ap.add_argument("--fine", action="store_true",
+                    help="mu in steps of 0.25 and six seeds (sm_stability_fine.png / .json)")
     add_sweep_options(ap)
     args = ap.parse_args()
+    mus, sweeps = (MUS_FINE, SWEEPS_FINE) if args.fine else (MUS, SWEEPS)
+    name_out = "sm_stability_fine" if args.fine else "sm_stability"
     out = os.path.abspath(args.out)
     os.makedirs(out, exist_ok=True)
     store = PointStore(os.path.join(out, "sm_stability_points.json"))
@@ -219,10 +233,10 @@ def main():
         store.run(lattice_Ko, {"mu": 4.0, "eps": 0.6}, "lattice Ko at mu = 4, kt = 10")
         store.run(lattice_Ko, {"mu": 4.0, "eps": 0.6, "kt": 100.0}, "lattice, kt = 100")
     if args.part in ("all", "sweeps") and not args.from_store:
-        for name, amp, kt, seeds in SWEEPS:
-            print(f"== {name}: {len(MUS)} x {len(seeds)} points into {h5}", flush=True)
+        for name, amp, kt, seeds in sweeps:
+            print(f"== {name}: {len(mus)} x {len(seeds)} points into {h5}", flush=True)
             rep = cg.sweep.run(polycrystal_dynamics,
-                               {"mu": list(MUS), "amplitude": [amp], "kt": [kt]},
+                               {"mu": list(mus), "amplitude": [amp], "kt": [kt]},
                                order_series, h5, seeds=list(seeds),
                                protocol={"periods": 1000, "sample": 10},
                                executor=args.scheduler, workers=args.workers,
@@ -231,13 +245,13 @@ def main():
             for params, err in rep.failures:
                 print(f"  failed: {params}: {err}")
     table = cg.sweep.load(h5) if os.path.exists(h5) else None
-    res = {"base": BASE, "mus": MUS, "seeds": SEEDS,
+    res = {"base": BASE, "mus": mus, "seeds": sorted({x for sw in sweeps for x in sw[3]}),
            "lattice_mu4": {"kt=10": store.get({"mu": 4.0, "eps": 0.6}),
                            "kt=100": store.get({"mu": 4.0, "eps": 0.6, "kt": 100.0})}}
     plt = pyplot()
     fig, axs = plt.subplots(1, 2, figsize=(12, 4.2))
-    for (name, amp, kt, _seeds), col in zip(SWEEPS, ("C0", "C3", "C2")):
-        rows = rows_from_store(table, amp, kt) if table is not None else []
+    for (name, amp, kt, seeds), col in zip(sweeps, ("C0", "C3", "C2")):
+        rows = rows_from_store(table, amp, kt, mus, seeds) if table is not None else []
         if not rows:
             continue
         for r in rows:
@@ -272,10 +286,10 @@ def main():
     axs[1].set_xlabel("mu (1 - eps)")
     axs[1].set_ylabel("steady mean |psi6| (dotted: initial)")
     axs[1].legend(fontsize=7)
-    save_figure(fig, os.path.join(out, "sm_stability.png"))
+    save_figure(fig, os.path.join(out, name_out + ".png"))
     res["wall_s_this_call"] = time.time() - t0
-    save_json(res, os.path.join(out, "sm_stability.json"))
-    for name, *_ in SWEEPS:
+    save_json(res, os.path.join(out, name_out + ".json"))
+    for name, *_ in sweeps:
         if name in res and "transition" in res[name]:
             x, e = res[name]["transition"]
             print(f"{name}: transition at mu(1-eps) = {x:.3f} +- {e:.3f}")
