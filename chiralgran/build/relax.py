@@ -30,8 +30,12 @@ def relax(atoms, max_overlap=0.05, fmax=None, steps=20000, kn=1.0, maxstep=None,
     fmax : float, optional
         FIRE force criterion (force units); default ``kn * max_overlap * R_min / 10``, a
         tenth of the force of the target overlap, so that the result is well inside it.
+        A packing near jamming can meet this criterion with overlaps still above
+        ``max_overlap`` (large contact forces that cancel on every disc); then FIRE
+        continues with the criterion tightened tenfold, up to ``fmax / 1e4`` (the
+        relaxation of a disordered packing, :func:`~chiralgran.build.bidisperse_packing`).
     steps : int
-        Maximum FIRE steps.
+        Maximum FIRE steps in total (over all tightening stages).
     kn : float
         Normal spring of the relaxation potential (only the ratio to fmax matters).
     maxstep : float, optional
@@ -67,9 +71,15 @@ def relax(atoms, max_overlap=0.05, fmax=None, steps=20000, kn=1.0, maxstep=None,
     atoms.arrays["angles"][:] = 0.0
     atoms.calc = ChiralGranular(kn=kn, kt=0.0, zeta_n=0.0, zeta_t=0.0, mu=0.0)
     try:
-        if deepest_overlap(atoms) > max_overlap or fmax > 0:
-            opt = FIRE(atoms, maxstep=maxstep, logfile=logfile)
-            opt.run(fmax=fmax, steps=int(steps))
+        opt = FIRE(atoms, maxstep=maxstep, logfile=logfile)
+        f = float(fmax)
+        while fmax > 0 or deepest_overlap(atoms) > max_overlap:
+            converged = opt.run(fmax=f, steps=max(int(steps) - opt.nsteps, 0))
+            # converged at f but still too deep: tighten (jammed packings, see fmax)
+            if not (converged and f > fmax * 1e-4 and opt.nsteps < int(steps)
+                    and deepest_overlap(atoms) > max_overlap):
+                break
+            f *= 0.1
         pos = atoms.positions
         pos[:, 2] = 0.0
         atoms.positions = pos
@@ -78,7 +88,7 @@ def relax(atoms, max_overlap=0.05, fmax=None, steps=20000, kn=1.0, maxstep=None,
     worst = deepest_overlap(atoms)
     if worst > max_overlap:
         raise ValueError(
-            f"relaxation left an overlap of {worst:.3g} x the smaller radius after {steps} "
-            f"FIRE steps (target max_overlap = {max_overlap:g}): lower the packing fraction "
-            "or pass more steps")
+            f"relaxation left an overlap of {worst:.3g} x the smaller radius after "
+            f"{opt.nsteps} FIRE steps (limit {steps}, target max_overlap = "
+            f"{max_overlap:g}): lower the packing fraction or pass more steps")
     return worst
