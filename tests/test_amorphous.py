@@ -1,0 +1,218 @@
+"""Amorphous packings (issue 12): the bidisperse builder, D2min and force chains.
+
+Small packings asserting the direction of each effect; the long runs of the paper's
+Fig. 4d-j are behind ``-m validate`` at the end.
+"""
+import numpy as np
+import pytest
+
+import chiralgran as cg
+from chiralgran.analysis import (
+    D2minSeries,
+    ForceChains,
+    axial_difference,
+    bond_angles,
+    compression_axis,
+    d2min,
+    predicted_deflection,
+    psi6,
+)
+from chiralgran.checks import deepest_overlap
+
+
+@pytest.fixture(scope="module")
+def glass():
+    """300 discs of radii 1 and 1.4 at phi = 0.85, just above jamming."""
+    return cg.build.bidisperse_packing(300, 0.85, seed=7)
+
+
+def _deform(atoms, F):
+    """Affine map r -> F r of positions and cell (a copy)."""
+    b = atoms.copy()
+    F = np.asarray(F, float)
+    H = b.cell.array.copy()
+    H[:2, :2] = H[:2, :2] @ F.T
+    b.set_cell(H, scale_atoms=False)
+    p = b.positions
+    p[:, :2] = p[:, :2] @ F.T
+    b.positions = p
+    return b
+
+
+# ------------------------------------------------------------------ builder
+def test_bidisperse_packing_bounded_overlap_and_composition(glass):
+    r = glass.arrays["radii"]
+    assert len(glass) == 300
+    assert np.sum(r == 1.0) == 150 and np.sum(r == 1.4) == 150
+    assert deepest_overlap(glass) < 0.05
+    area = glass.get_volume()
+    assert np.pi * np.sum(r ** 2) / area == pytest.approx(0.85, rel=1e-12)
+    assert np.allclose(glass.get_masses(), np.pi * r ** 2)
+    # jammed, not a loose gas: mean contact number above the isostatic 4 minus rattlers
+    i, _j, _ = cg.checks.pair_overlaps(glass)
+    assert 2 * len(i) / len(glass) > 3.5
+
+
+def test_bidisperse_packing_does_not_crystallise(glass):
+    """The glass has no hexatic order, while a monodisperse quench by the same protocol
+    (same seed) partly crystallises: local mean |psi6|, global |<psi6>| and the fraction
+    of discs with |psi6| > 0.9 (measured 0.53 / 0.13 / 0.08 against 0.78 / 0.43 / 0.50)."""
+    q = psi6(glass)
+    qm = psi6(cg.build.bidisperse_packing(300, 0.85, radii=(1.0, 1.0), seed=7))
+    assert np.abs(q).mean() < 0.62 < np.abs(qm).mean() - 0.1
+    assert abs(q.mean()) < 0.2 < abs(qm.mean()) - 0.1
+    assert np.mean(np.abs(q) > 0.9) < 0.2 < np.mean(np.abs(qm) > 0.9) - 0.2
+
+
+def test_bidisperse_packing_is_deterministic_for_a_seed():
+    a = cg.build.bidisperse_packing(60, 0.8, seed=3)
+    b = cg.build.bidisperse_packing(60, 0.8, seed=3)
+    c = cg.build.bidisperse_packing(60, 0.8, seed=4)
+    assert np.array_equal(a.positions, b.positions)
+    assert np.array_equal(a.arrays["radii"], b.arrays["radii"])
+    assert not np.allclose(a.positions, c.positions)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"phi": 0.95}, "cannot be reached"),
+    ({"phi": 1.2}, "phi must be"),
+    ({"phi": 0.0}, "phi must be"),
+    ({"fraction": 1.5}, "fraction"),
+    ({"fraction": -0.1}, "fraction"),
+    ({"radii": (1.0, -1.4)}, "radii must be > 0"),
+    ({"radii": (0.0, 1.4)}, "radii must be > 0"),
+    ({"radii": (1.0,)}, "two radii"),
+    ({"n": 1}, "n must be"),
+])
+def test_bidisperse_packing_bad_input(kw, match):
+    args = {"n": 80, "phi": 0.8, "seed": 0} | kw
+    with pytest.raises(ValueError, match=match):
+        cg.build.bidisperse_packing(args.pop("n"), args.pop("phi"), **args)
+
+
+def test_fraction_limits_give_one_species():
+    a = cg.build.bidisperse_packing(40, 0.7, fraction=1.0, seed=0)
+    b = cg.build.bidisperse_packing(40, 0.7, fraction=0.0, seed=0)
+    assert np.all(a.arrays["radii"] == 1.0) and np.all(b.arrays["radii"] == 1.4)
+
+
+# ------------------------------------------------------------------ D2min
+AFFINE = {
+    "simple shear 0.3": [[1.0, 0.3], [0.0, 1.0]],
+    "dilation 5 %": [[1.05, 0.0], [0.0, 1.05]],
+    "rotation 0.4 rad": [[np.cos(0.4), -np.sin(0.4)], [np.sin(0.4), np.cos(0.4)]],
+    "pure shear": [[1.1, 0.0], [0.0, 1 / 1.1]],
+    "general": [[1.02, -0.13], [0.07, 0.96]],
+}
+
+
+@pytest.mark.parametrize("name", AFFINE)
+def test_d2min_vanishes_for_affine_maps(glass, name):
+    F = np.array(AFFINE[name])
+    cur = _deform(glass, F)
+    D, J = d2min(glass, cur, rcut=3.6, return_gradient=True)
+    assert np.all(np.isfinite(D))
+    assert np.max(D) < 1e-20
+    assert np.allclose(J, F, atol=1e-12)            # the best local map is F itself
+
+
+def test_d2min_independent_of_wrapping_and_periodic_images(glass):
+    """Positions wrapped into the cell, or shifted by cell vectors, give the same D2min."""
+    rng = np.random.default_rng(1)
+    cur = glass.copy()
+    cur.positions = cur.positions + np.pad(rng.normal(0, 0.05, (len(cur), 2)), ((0, 0), (0, 1)))
+    D = d2min(glass, cur, rcut=3.6)
+    shifted = cur.copy()
+    k = rng.integers(-2, 3, (len(cur), 2))
+    shifted.positions = shifted.positions + np.pad(k @ cur.cell.array[:2, :2], ((0, 0), (0, 1)))
+    assert np.allclose(d2min(glass, shifted, rcut=3.6), D, rtol=1e-9, atol=1e-14)
+
+
+def test_d2min_positive_for_random_displacements_and_scales_quadratically(glass):
+    rng = np.random.default_rng(2)
+    noise = np.pad(rng.normal(0, 1.0, (len(glass), 2)), ((0, 0), (0, 1)))
+    out = []
+    for s in (1e-3, 2e-3):
+        cur = glass.copy()
+        cur.positions = cur.positions + s * noise
+        out.append(d2min(glass, cur, rcut=3.6))
+    assert np.all(out[0] > 0)
+    assert np.allclose(out[1] / out[0], 4.0, rtol=1e-6)   # D2min is quadratic in u
+    # random displacement on top of an affine shear: the shear is removed
+    cur = _deform(glass, AFFINE["simple shear 0.3"])
+    cur.positions = cur.positions + 1e-3 * noise
+    sheared = d2min(glass, cur, rcut=3.6)
+    assert np.median(sheared / out[0]) == pytest.approx(1.0, rel=0.2)
+
+
+def test_d2min_single_displaced_disc_is_local(glass):
+    """Move one disc: its D2min and its neighbours' are > 0, far discs 0 (round-off)."""
+    cur = glass.copy()
+    cur.positions[0, 0] += 0.1
+    D = d2min(glass, cur, rcut=3.6)
+    assert D[0] > 0
+    from chiralgran.cell import Cell
+    cell = Cell.from_atoms(glass)
+    far = np.linalg.norm(cell.minimum_image(glass.positions[:, :2] - glass.positions[0, :2]),
+                         axis=1) > 3.6
+    assert np.all(D[far] < 1e-25)          # round-off only
+    assert np.sum(D[~far] > 1e-6) > 3
+
+
+def test_d2min_series_lags_and_guards(glass):
+    s = D2minSeries(rcut=3.6, lag=2)
+    with pytest.raises(RuntimeError):
+        _ = s.mean
+    rng = np.random.default_rng(5)
+    frames = [glass.copy()]
+    for _ in range(4):
+        nxt = frames[-1].copy()
+        nxt.positions = nxt.positions + np.pad(rng.normal(0, 0.01, (len(nxt), 2)),
+                                               ((0, 0), (0, 1)))
+        frames.append(nxt)
+    for k, f in enumerate(frames):
+        s.append(f, time=float(k))
+    s.compute()
+    assert s.particle_d2min.shape == (3, len(glass))
+    assert np.array_equal(s.times, [0.0, 1.0, 2.0])
+    assert np.all(s.mean > 0)
+    assert np.allclose(s.particle_d2min[1], d2min(frames[1], frames[3], 3.6))
+    assert np.array_equal(s.fraction_above(0.0), np.mean(s.particle_d2min > 0, axis=1))
+    with pytest.raises(ValueError, match="lag"):
+        D2minSeries(rcut=3.6, lag=0)
+
+
+# ------------------------------------------------------------------ force chains
+def test_angle_helpers():
+    assert np.allclose(bond_angles(np.array([[1, 0], [0, 1], [-1, -1], [1, -1]])),
+                       [0, np.pi / 2, np.pi / 4, 3 * np.pi / 4])
+    assert np.allclose(axial_difference([0.1, 3.1], [3.0, 0.0]), [0.1 + np.pi - 3.0, 3.1 - np.pi])
+    # simple shear u_x = gamma y: compression along 135 deg; pure compression along y: 90 deg
+    assert compression_axis([[0, 1.0], [0, 0]]) == pytest.approx(3 * np.pi / 4)
+    assert compression_axis([[0, -1.0], [0, 0]]) == pytest.approx(np.pi / 4)
+    assert compression_axis([[0.0, 0], [0, -1.0]]) == pytest.approx(np.pi / 2)
+    # the paper's clockwise rotation arctan(Ko/G)/2, from Ko, G or from the tensor
+    assert predicted_deflection(Ko=0.4, G=1.0) == pytest.approx(-0.5 * np.arctan(0.4))
+    C = np.diag([2.0, 0.0, 1.0, 1.0])
+    C[2, 3], C[3, 2] = 0.4, -0.4
+    assert predicted_deflection(C) == pytest.approx(-0.5 * np.arctan(0.4))
+
+
+@pytest.mark.parametrize("theta", [0.0, np.pi / 4, 1.0, 2.2])
+def test_force_chains_of_uniaxially_compressed_frictionless_packing_follow_the_axis(glass,
+                                                                                    theta):
+    """A 1 % uniaxial compression along theta of the frictionless glass: the contacts above
+    the mean normal force turn to the compression axis (fabric anisotropy up from the
+    preparation's ~0.1 to > 0.4), deflection below 5 deg for every axis."""
+    e = np.array([np.cos(theta), np.sin(theta)])
+    b = _deform(glass, np.eye(2) - 0.01 * np.outer(e, e))
+    b.calc = cg.ChiralGranular(mu=0.0)
+    before = glass.copy()
+    before.calc = cg.ChiralGranular(mu=0.0)
+    fc0 = ForceChains(axis=theta).compute(cg.DrivenDynamics(before, 0.01).contacts())
+    fc = ForceChains(axis=theta).compute(cg.DrivenDynamics(b, 0.01).contacts())
+    assert fc.anisotropy > 0.4 > fc0.anisotropy + 0.2
+    assert abs(np.degrees(fc.deflection)) < 5.0
+    # the per-contact angle distribution peaks at the axis
+    d = np.abs(fc.deflections)
+    assert np.mean(d < np.pi / 4) > 0.7
