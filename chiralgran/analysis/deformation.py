@@ -12,8 +12,10 @@ X = sum_j d_ij d0_ij^T and Y = sum_j d0_ij d0_ij^T (Falk & Langer, PRE 57, 7192 
 D2min vanishes for any affine map (in particular the drive's own shear and any change of
 the cell) and measures the plastic, non-affine rearrangements (paper Fig. 4d).
 
-:class:`D2minSeries` stores stroboscopic snapshots (attach it to the dynamics once per
-drive period, at the same drive phase) and gives D2min between snapshots a fixed lag apart.
+:class:`D2minSeries` takes stroboscopic snapshots as they come (attach it to the dynamics
+once per drive period, at the same drive phase) and gives D2min between snapshots a fixed
+lag apart; it keeps only the last ``lag`` snapshots and reuses a neighbour list with a
+skin, so that attaching it every period costs little next to the simulation.
 """
 from __future__ import annotations
 
@@ -28,22 +30,57 @@ def _frame(atoms):
     return np.asarray(atoms.positions[:, :2], float), Cell.from_atoms(atoms)
 
 
-def _pairs(pos, cell, rcut):
-    """Directed neighbour pairs (i, j) with |r_j - r_i| < rcut (minimum image) and the
-    reference separations r_j - r_i (M, 2)."""
+def _rectangular(H):
+    """True for a cell whose off-diagonal entries are below 1e-12 of its lengths (e.g. a
+    Lees-Edwards cell at a whole drive period, tilt ~1e-16 from round-off)."""
+    return abs(H[0, 1]) < 1e-12 * abs(H[1, 1]) and abs(H[1, 0]) < 1e-12 * abs(H[0, 0])
+
+
+def _min_image(d, cell):
+    """Minimum-image separations (M, 2) in ``cell`` (periodic directions only)."""
+    H = cell.matrix
+    d = np.array(d, float)
+    if _rectangular(H):                                      # per column
+        for k in (0, 1):
+            if cell.pbc[k]:
+                d[:, k] -= H[k, k] * np.rint(d[:, k] / H[k, k])
+        return d
+    f = d @ np.linalg.inv(H).T
+    for k in (0, 1):
+        if cell.pbc[k]:
+            f[:, k] -= np.rint(f[:, k])
+    return f @ H.T
+
+
+def _candidate_pairs(pos, cell, reach):
+    """Undirected pairs (i, j), i != j, closer than ``reach`` (minimum image)."""
     from scipy.spatial import cKDTree
     n = len(pos)
+    H = cell.matrix
+    if all(cell.pbc) and _rectangular(H):
+        # rectangular periodic cell: scipy's periodic tree, no image copies
+        box = np.array([H[0, 0], H[1, 1]])
+        w = np.mod(pos, box)
+        w[w >= box] = 0.0
+        pr = cKDTree(w, boxsize=box).query_pairs(reach, output_type="ndarray")
+        return pr[:, 0], pr[:, 1]
     base = cell.wrap(pos)
     shifts = [(sx, sy) for sx in ((-1, 0, 1) if cell.pbc[0] else (0,))
               for sy in ((-1, 0, 1) if cell.pbc[1] else (0,))]
     ext = np.concatenate([base + cell.cartesian(np.array(s, float)) for s in shifts])
     owner = np.tile(np.arange(n), len(shifts))
-    sd = cKDTree(base).sparse_distance_matrix(cKDTree(ext), rcut, output_type="ndarray")
-    i, k = sd["i"].astype(int), sd["j"].astype(int)
-    j = owner[k]
-    keep = i != j
-    i, k, j = i[keep], k[keep], j[keep]
-    return i, j, ext[k] - base[i]
+    sd = cKDTree(base).sparse_distance_matrix(cKDTree(ext), reach, output_type="ndarray")
+    i, j = sd["i"].astype(int), owner[sd["j"].astype(int)]
+    keep = i < j
+    return i[keep], j[keep]
+
+
+def _neighbours(pos, cell, rcut, candidates=None):
+    """Undirected pairs (i, j) closer than rcut and their separations r_j - r_i (M, 2)."""
+    i, j = _candidate_pairs(pos, cell, rcut) if candidates is None else candidates
+    d = _min_image(pos[j] - pos[i], cell)
+    keep = d[:, 0] ** 2 + d[:, 1] ** 2 < rcut * rcut
+    return i[keep], j[keep], d[keep]
 
 
 def _check_pair(reference, current):
@@ -52,21 +89,31 @@ def _check_pair(reference, current):
                          f"!= {len(current)} atoms")
 
 
-def _d2min_arrays(pos0, cell0, pos1, cell1, rcut, normalize):
-    n = len(pos0)
-    i, j, d0 = _pairs(pos0, cell0, rcut)
-    d1 = cell1.minimum_image(pos1[j] - pos1[i])
-    X = np.zeros((n, 2, 2))
-    Y = np.zeros((n, 2, 2))
-    np.add.at(X, i, d1[:, :, None] * d0[:, None, :])
-    np.add.at(Y, i, d0[:, :, None] * d0[:, None, :])
-    nb = np.bincount(i, minlength=n)
-    det = Y[:, 0, 0] * Y[:, 1, 1] - Y[:, 0, 1] * Y[:, 1, 0]
-    ok = (nb >= 2) & (det > 1e-12 * np.einsum("nii->n", Y) ** 2)
-    J = np.full((n, 2, 2), np.nan)
-    J[ok] = X[ok] @ np.linalg.inv(Y[ok])
-    res = d1 - np.einsum("mab,mb->ma", J[i], d0)
-    D = np.bincount(i, weights=np.sum(res ** 2, axis=1), minlength=n).astype(float)
+def _d2min_from(n, i, j, d0, d1, normalize):
+    """D2min (N,) and J (N, 2, 2) from undirected pairs (i, j) with separations d0 -> d1.
+
+    Both discs of a pair see the same products d1 d0^T and d0 d0^T (both vectors change
+    sign), so every sum is a bincount over i plus one over j."""
+    def acc(w):
+        return np.bincount(i, weights=w, minlength=n) + np.bincount(j, weights=w, minlength=n)
+
+    x0, x1, y0, y1 = d0[:, 0], d0[:, 1], d1[:, 0], d1[:, 1]
+    X00, X01, X10, X11 = acc(y0 * x0), acc(y0 * x1), acc(y1 * x0), acc(y1 * x1)
+    yxx, yxy, yyy = acc(x0 * x0), acc(x0 * x1), acc(x1 * x1)
+    nb = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    det = yxx * yyy - yxy ** 2
+    ok = (nb >= 2) & (det > 1e-12 * (yxx + yyy) ** 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a, b, c = yyy / det, -yxy / det, yxx / det                  # Y^-1 = [[a, b], [b, c]]
+    J00, J01 = X00 * a + X01 * b, X00 * b + X01 * c
+    J10, J11 = X10 * a + X11 * b, X10 * b + X11 * c
+    D = np.zeros(n)
+    for k in (i, j):                # residual d1 - J_k d0 (the sign is the same for both)
+        rx = y0 - J00[k] * x0 - J01[k] * x1
+        ry = y1 - J10[k] * x0 - J11[k] * x1
+        D += np.bincount(k, weights=rx * rx + ry * ry, minlength=n)
+    J = np.stack([np.stack([J00, J01], -1), np.stack([J10, J11], -1)], -2)
+    J[~ok] = np.nan
     D[~ok] = np.nan
     if normalize:
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -86,7 +133,7 @@ def d2min(reference, current, rcut: float, normalize: bool = False,
         wrapped or not: separations are minimum images, exact while every neighbour pair
         stays shorter than half the smallest cell width.
     rcut : float
-        Neighbour cutoff on the reference centre distance (length), e.g. 1.5 x the
+        Neighbour cutoff on the reference centre distance (length), e.g. 1.3 x the
         largest diameter.
     normalize : bool
         Divide by the number of neighbours of each disc (mean instead of sum).
@@ -102,16 +149,28 @@ def d2min(reference, current, rcut: float, normalize: bool = False,
         Only with ``return_gradient``: the best affine map of each neighbourhood.
     """
     _check_pair(reference, current)
-    if not (np.isfinite(rcut) and rcut > 0):
-        raise ValueError(f"rcut must be a finite length > 0, got {rcut!r}")
+    rcut = _check_rcut(rcut)
     p0, c0 = _frame(reference)
     p1, c1 = _frame(current)
-    D, J = _d2min_arrays(p0, c0, p1, c1, float(rcut), normalize)
+    i, j, d0 = _neighbours(p0, c0, rcut)
+    d1 = _min_image(p1[j] - p1[i], c1)
+    D, J = _d2min_from(len(p0), i, j, d0, d1, normalize)
     return (D, J) if return_gradient else D
+
+
+def _check_rcut(rcut):
+    if not (np.isfinite(rcut) and rcut > 0):
+        raise ValueError(f"rcut must be a finite length > 0, got {rcut!r}")
+    return float(rcut)
 
 
 class D2minSeries:
     """Time series of D2min between stroboscopic snapshots (paper Fig. 4d).
+
+    Snapshots are analysed as they are appended: D2min of snapshot k against snapshot
+    k - ``lag`` (its reference) is computed at once, and only the last ``lag`` snapshots
+    are kept.  Neighbour pairs come from a list with a skin, rebuilt only when a disc has
+    moved by more than ``skin / 2`` since the last build.
 
     Parameters
     ----------
@@ -122,6 +181,11 @@ class D2minSeries:
         period, the lag in periods).
     normalize : bool
         As in :func:`d2min`.
+    skin : float
+        Extra reach of the neighbour list (length).
+    keep_particles : bool
+        Keep D2min of every disc for every pair (``particle_d2min``); otherwise only the
+        last one and the per-pair summaries.
 
     Examples
     --------
@@ -131,62 +195,95 @@ class D2minSeries:
     >>> series.compute().mean                                             # doctest: +SKIP
     """
 
-    def __init__(self, rcut: float, lag: int = 1, normalize: bool = False):
-        if not (np.isfinite(rcut) and rcut > 0):
-            raise ValueError(f"rcut must be a finite length > 0, got {rcut!r}")
+    def __init__(self, rcut: float, lag: int = 1, normalize: bool = False, skin: float = 1.0,
+                 keep_particles: bool = True):
+        self.rcut = _check_rcut(rcut)
         if int(lag) != lag or lag < 1:
             raise ValueError(f"lag must be an integer >= 1 (snapshots), got {lag!r}")
-        self.rcut, self.lag, self.normalize = float(rcut), int(lag), bool(normalize)
-        self._frames = []
-        self._times = []
-        self._D = None
+        if not (np.isfinite(skin) and skin >= 0):
+            raise ValueError(f"skin must be a length >= 0, got {skin!r}")
+        self.lag, self.normalize, self.skin = int(lag), bool(normalize), float(skin)
+        self.keep_particles = bool(keep_particles)
+        self._ref = []            # (positions, cell, (i, j, d0)) of the last lag snapshots
+        self._list = None         # (candidate pairs, positions at build)
+        self._n = None
+        self._times, self._pair_times = [], []
+        self._D, self._mean, self._last = [], [], None
+        self.rebuilds = 0
+        self._done = False
+
+    def _pairs_of(self, pos, cell):
+        if self._list is not None:
+            _, p_build = self._list
+            moved = _min_image(pos - p_build, cell)
+            if (moved[:, 0] ** 2 + moved[:, 1] ** 2).max() > (0.5 * self.skin) ** 2:
+                self._list = None
+        if self._list is None:
+            self._list = (_candidate_pairs(pos, cell, self.rcut + self.skin), pos.copy())
+            self.rebuilds += 1
+        return _neighbours(pos, cell, self.rcut, self._list[0])
 
     def append(self, atoms, time: float | None = None):
-        """Store a snapshot (positions and cell) of ``atoms`` at ``time``; returns self."""
-        if self._frames and len(atoms) != len(self._frames[0][0]):
-            raise ValueError("every snapshot must hold the same discs")
+        """Add a snapshot of ``atoms`` at ``time`` (default: its index); returns self."""
         pos, cell = _frame(atoms)
-        self._frames.append((pos.copy(), cell))
-        self._times.append(float(len(self._times) if time is None else time))
-        self._D = None
+        if self._n is None:
+            self._n = len(pos)
+        elif len(pos) != self._n:
+            raise ValueError("every snapshot must hold the same discs")
+        pos = pos.copy()
+        t = float(len(self._times) if time is None else time)
+        if len(self._ref) == self.lag:
+            _, _, (i, j, d0) = self._ref.pop(0)
+            d1 = _min_image(pos[j] - pos[i], cell)
+            D = _d2min_from(self._n, i, j, d0, d1, self.normalize)[0]
+            self._mean.append(float(np.nanmean(D)))
+            self._last = D
+            self._pair_times.append(self._times[len(self._pair_times)])
+            self._D.append(D if self.keep_particles else None)
+        self._ref.append((pos, cell, self._pairs_of(pos, cell)))
+        self._times.append(t)
         return self
 
     def compute(self):
-        """D2min of every disc between snapshots k and k + lag; returns self."""
-        m = len(self._frames) - self.lag
-        if m < 1:
+        """Finish (checks that at least one pair was analysed); returns self."""
+        if not self._mean:
             raise ValueError(f"need more than lag = {self.lag} snapshots, have "
-                             f"{len(self._frames)}")
-        out = np.empty((m, len(self._frames[0][0])))
-        for k in range(m):
-            (p0, c0), (p1, c1) = self._frames[k], self._frames[k + self.lag]
-            out[k] = _d2min_arrays(p0, c0, p1, c1, self.rcut, self.normalize)[0]
-        self._D = out
+                             f"{len(self._times)}")
+        self._done = True
         return self
 
     def _need(self):
-        if self._D is None:
+        if not self._done:
             raise RuntimeError("call compute() first (after appending > lag snapshots)")
 
     @property
     def times(self):
         """Times of the first snapshot of each pair, shape (M,)."""
         self._need()
-        return np.asarray(self._times[:len(self._D)])
+        return np.asarray(self._pair_times)
 
     @property
     def particle_d2min(self):
-        """D2min of every disc for every pair of snapshots, shape (M, N)."""
+        """D2min of every disc for every pair of snapshots, shape (M, N)
+        (``keep_particles=True``)."""
         self._need()
-        return self._D.copy()
+        if not self.keep_particles:
+            raise RuntimeError("particle_d2min needs keep_particles=True")
+        return np.array(self._D)
+
+    @property
+    def last(self):
+        """D2min of every disc for the last pair, shape (N,)."""
+        self._need()
+        return self._last.copy()
 
     @property
     def mean(self):
         """Mean D2min over the discs for every pair of snapshots, shape (M,)."""
         self._need()
-        return np.nanmean(self._D, axis=1)
+        return np.asarray(self._mean)
 
     def fraction_above(self, threshold: float):
-        """Fraction of discs with D2min above ``threshold`` for every pair, shape (M,)."""
-        self._need()
-        return np.mean(self._D > threshold, axis=1)
+        """Fraction of discs with D2min above ``threshold`` for every pair, shape (M,)
+        (``keep_particles=True``)."""
+        return np.mean(self.particle_d2min > threshold, axis=1)

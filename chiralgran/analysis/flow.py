@@ -64,22 +64,21 @@ def mean_velocities(reference, current, duration: float, subtract_mean: bool = T
 
 
 def _cic_deposit(frac, weights, shape):
-    """Cloud-in-cell deposit of ``weights`` (N,) or (N, k) at fractional positions onto a
-    periodic grid ``shape`` whose nodes sit at (i + 1/2) / n."""
+    """Cloud-in-cell deposit of ``weights`` (N, k) at fractional positions onto a
+    periodic grid ``shape`` whose nodes sit at (i + 1/2) / n; returns (n0, n1, k)."""
     n0, n1 = shape
     g = frac * np.array([n0, n1]) - 0.5
     i0 = np.floor(g).astype(int)
     t = g - i0
     w = np.asarray(weights, float)
-    w = w[:, None] if w.ndim == 1 else w
-    out = np.zeros((n0, n1, w.shape[1]))
+    out = np.zeros((w.shape[1], n0 * n1))
     for d0 in (0, 1):
         for d1 in (0, 1):
             f = (t[:, 0] if d0 else 1 - t[:, 0]) * (t[:, 1] if d1 else 1 - t[:, 1])
-            a = (i0[:, 0] + d0) % n0
-            b = (i0[:, 1] + d1) % n1
-            np.add.at(out, (a, b), f[:, None] * w)
-    return out
+            flat = ((i0[:, 0] + d0) % n0) * n1 + (i0[:, 1] + d1) % n1
+            for c in range(w.shape[1]):
+                out[c] += np.bincount(flat, weights=f * w[:, c], minlength=n0 * n1)
+    return np.moveaxis(out.reshape(-1, n0, n1), 0, -1)
 
 
 class VelocityField:
@@ -252,45 +251,60 @@ class Clusters:
         return m if include_percolating else m & ~self.percolating
 
 
-def _find(parent, x):
-    while parent[x] != x:
-        parent[x] = parent[parent[x]]
-        x = parent[x]
-    return x
-
-
 def _periodic_label(mask):
     """4-connected labels of a boolean grid with periodic edges (0 = background)."""
     from scipy import ndimage
     lab, n = ndimage.label(mask)
-    parent = np.arange(n + 1)
-    for a, b in ((lab[0, :], lab[-1, :]), (lab[:, 0], lab[:, -1])):
-        for x, y in zip(a[(a > 0) & (b > 0)], b[(a > 0) & (b > 0)]):
-            rx, ry = _find(parent, x), _find(parent, y)
-            if rx != ry:
-                parent[max(rx, ry)] = min(rx, ry)
-    root = np.array([_find(parent, k) for k in range(n + 1)])
-    uniq, lab2 = np.unique(root[lab], return_inverse=True)
-    lab2 = lab2.reshape(lab.shape)
-    if uniq[0] != 0:                                 # no background at all
-        lab2 = lab2 + 1
-    return lab2, int(lab2.max())
+    if n == 0:
+        return lab, 0
+    a = np.concatenate([lab[0, :], lab[:, 0]])
+    b = np.concatenate([lab[-1, :], lab[:, -1]])
+    e = (a > 0) & (b > 0)
+    a, b = a[e], b[e]
+    root = np.arange(n + 1)
+    while True:                          # union of the labels touching across the edges
+        m = np.minimum(root[a], root[b])
+        new = root.copy()
+        np.minimum.at(new, root[a], m)
+        np.minimum.at(new, root[b], m)
+        new = new[new]
+        if np.array_equal(new, root):
+            break
+        root = new
+    uniq, comp = np.unique(root, return_inverse=True)      # uniq[0] = 0 (background)
+    return comp[lab], len(uniq) - 1
 
 
-def _unwrap(idx, n):
-    """Unwrap periodic indices (M,) of one cluster: cut the circle at its largest gap.
-    Returns (unwrapped indices, spans the whole circle)."""
-    occ = np.zeros(n, bool)
-    occ[idx] = True
-    if occ.all():
-        return idx.astype(float), True
-    if not (occ[0] and occ[-1]):
-        return idx.astype(float), False
-    empty = np.flatnonzero(~occ)
-    # the largest run of empty cells; the cluster starts after it
-    runs = np.split(empty, np.flatnonzero(np.diff(empty) != 1) + 1)
-    last = max(runs, key=len)[-1]
-    return np.where(idx > last, idx - n, idx).astype(float), False
+def _cluster_moments(lab, nlab, H):
+    """Per-cluster size, centroid (fractional), unwrapped second moments (cartesian) and
+    a flag for clusters that span the periodic cell, vectorised over the clusters."""
+    n0, n1 = lab.shape
+    flat = np.flatnonzero(lab)
+    L = lab.ravel()[flat] - 1
+    idx = np.unravel_index(flat, lab.shape)
+    size = np.bincount(L, minlength=nlab)
+    span = np.zeros(nlab, bool)
+    un = []
+    for k, n in enumerate((n0, n1)):
+        i = idx[k]
+        th = 2 * np.pi * (i + 0.5) / n
+        c = np.arctan2(np.bincount(L, np.sin(th), nlab), np.bincount(L, np.cos(th), nlab))
+        c = c / (2 * np.pi) * n - 0.5                        # circular centre (cell index)
+        u = (i - c[L] + n / 2) % n - n / 2                   # offset from it, |u| <= n/2
+        occupied = np.bincount(np.unique(L * n + i) // n, minlength=nlab)
+        far = np.zeros(nlab)
+        np.maximum.at(far, L, np.abs(u))
+        span |= (occupied == n) | (far >= n / 2 - 1)
+        un.append((c[L] + u + 0.5) / n)                      # unwrapped fractional coordinate
+    r = np.column_stack(un) @ H.T
+    mean = np.column_stack([np.bincount(L, r[:, a], nlab) for a in (0, 1)]) / size[:, None]
+    d = r - mean[L]
+    M = np.empty((nlab, 2, 2))
+    M[:, 0, 0] = np.bincount(L, d[:, 0] ** 2, nlab)
+    M[:, 0, 1] = M[:, 1, 0] = np.bincount(L, d[:, 0] * d[:, 1], nlab)
+    M[:, 1, 1] = np.bincount(L, d[:, 1] ** 2, nlab)
+    M /= size[:, None, None]
+    return size, mean, M, span
 
 
 def vortex_clusters(field, threshold: float, cell=None, min_size: int = 1,
@@ -332,41 +346,38 @@ def vortex_clusters(field, threshold: float, cell=None, min_size: int = 1,
         H = np.asarray(cell, float).reshape(2, 2)
     pix = H @ np.diag([1.0 / n0 ** 2, 1.0 / n1 ** 2]) @ H.T / 12.0   # own moment of a cell
     cell_area = abs(np.linalg.det(H)) / (n0 * n1)
-    rows = []
     labels = np.zeros(f.shape, int)
+    cols = {k: [] for k in ("sign", "size", "centroid", "M", "span")}
+    nkept = 0
     for sgn in signs:
         mask = (f > threshold) if sgn > 0 else (f < -threshold)
         lab, nlab = _periodic_label(mask)
         if nlab == 0:
             continue
-        order = np.argsort(lab, axis=None, kind="stable")
-        flat = lab.ravel()[order]
-        bounds = np.searchsorted(flat, np.arange(1, nlab + 2))
-        for k in range(nlab):
-            sel = order[bounds[k]:bounds[k + 1]]
-            if len(sel) < min_size:
-                continue
-            i0, i1 = np.unravel_index(sel, f.shape)
-            u0, p0 = _unwrap(i0, n0)
-            u1, p1 = _unwrap(i1, n1)
-            fr = np.column_stack([(u0 + 0.5) / n0, (u1 + 0.5) / n1])
-            r = fr @ H.T
-            c = r.mean(0)
-            d = r - c
-            M = d.T @ d / len(sel) + pix
-            lam, vec = np.linalg.eigh(M)
-            lam = np.clip(lam, 0.0, None)
-            a, b = 2 * np.sqrt(lam[1]), 2 * np.sqrt(lam[0])
-            cf = np.linalg.solve(H, c)
-            rows.append((sgn, len(sel), len(sel) * cell_area, (cf - np.floor(cf)) @ H.T, a, b,
-                         np.arctan2(vec[1, 1], vec[0, 1]) % np.pi, p0 or p1))
-            labels.ravel()[sel] = len(rows)
-    if rows:
-        sgn, size, area, cen, a, b, ang, perc = zip(*rows)
+        size, mean, M, span = _cluster_moments(lab, nlab, H)
+        keep = size >= min_size
+        new = np.zeros(nlab + 1, int)
+        new[1:][keep] = nkept + 1 + np.arange(keep.sum())
+        labels = np.where(lab > 0, new[lab], labels)
+        nkept += int(keep.sum())
+        cols["sign"].append(np.full(keep.sum(), sgn))
+        cols["size"].append(size[keep])
+        cols["centroid"].append(mean[keep])
+        cols["M"].append(M[keep] + pix)
+        cols["span"].append(span[keep])
+    if nkept:
+        sgn, size, cen, M, perc = (np.concatenate(cols[k]) for k in
+                                   ("sign", "size", "centroid", "M", "span"))
     else:
-        sgn = size = area = a = b = ang = perc = ()
-        cen = np.zeros((0, 2))
-    a, b = np.asarray(a, float), np.asarray(b, float)
+        sgn, size, perc = np.zeros(0, int), np.zeros(0, int), np.zeros(0, bool)
+        cen, M = np.zeros((0, 2)), np.zeros((0, 2, 2))
+    lam, vec = np.linalg.eigh(M) if len(M) else (np.zeros((0, 2)), np.zeros((0, 2, 2)))
+    lam = np.clip(lam, 0.0, None)
+    a, b = 2 * np.sqrt(lam[:, 1]), 2 * np.sqrt(lam[:, 0])
+    ang = np.arctan2(vec[:, 1, 1], vec[:, 0, 1]) % np.pi
+    cf = cen @ np.linalg.inv(H).T
+    cen = (cf - np.floor(cf)) @ H.T
+    area = size * cell_area
     with np.errstate(invalid="ignore", divide="ignore"):
         aspect = a / b
     return Clusters(sign=np.asarray(sgn, int), size=np.asarray(size, int),
