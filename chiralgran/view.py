@@ -7,7 +7,8 @@ files (GIF through pillow, MP4 through ffmpeg when it is installed).
 Colour quantities (:data:`QUANTITIES`): ``spin`` (angular velocity), ``dangle``
 (angle change since the previous frame divided by the time between them, the emergent
 spin of the SM; the first frame falls back to ``spin``), ``angle``, ``force`` (|F|),
-``speed`` (|v|), ``radius``.
+``speed`` (|v|), ``radius``; or the name of any per-disc array in ``atoms.arrays`` (e.g.
+a vorticity interpolated at the discs; diverging colours when it takes both signs).
 """
 from __future__ import annotations
 
@@ -28,8 +29,19 @@ QUANTITIES = {
 _DIVERGING = {"spin", "dangle", "angle"}
 
 
+def _diverging(color, vals):
+    """Diverging colours for signed quantities (and custom arrays of both signs)."""
+    if color in QUANTITIES:
+        return color in _DIVERGING
+    return len(vals) > 0 and float(np.min(vals)) < 0.0 < float(np.max(vals))
+
+
 def quantity(atoms, name, prev=None):
-    """Per-particle values of ``name`` (see :data:`QUANTITIES`) for ``atoms``."""
+    """Per-particle values of ``name`` (see :data:`QUANTITIES`, or a per-disc array of
+    ``atoms.arrays``) for ``atoms``."""
+    custom = atoms.arrays.get(name) if name not in QUANTITIES else None
+    if custom is not None and np.shape(custom) == (len(atoms),):
+        return np.asarray(custom, float)
     if name not in QUANTITIES:
         import difflib
         near = difflib.get_close_matches(str(name), QUANTITIES, n=1)
@@ -102,11 +114,12 @@ def render(atoms, color="spin", prev=None, ax=None, cmap=None, vmin=None, vmax=N
         centres, radii, idx = _periodic_copies(atoms)
     else:
         centres, radii, idx = atoms.positions[:, :2], atoms.arrays["radii"], np.arange(len(atoms))
-    if color in _DIVERGING and vmin is None and vmax is None:
+    div = _diverging(color, vals)
+    if div and vmin is None and vmax is None:
         m = float(np.max(np.abs(vals))) if len(vals) else 1.0
         m = m if m > 0 else 1.0
         vmin, vmax = -m, m
-    cmap = cmap or ("coolwarm" if color in _DIVERGING else "viridis")
+    cmap = cmap or ("coolwarm" if div else "viridis")
     coll = PatchCollection([Circle(c, rr) for c, rr in zip(centres, radii)], cmap=cmap,
                            edgecolor="k", linewidth=0.3)
     coll.set_array(vals[idx])
@@ -133,7 +146,7 @@ def render(atoms, color="spin", prev=None, ax=None, cmap=None, vmin=None, vmax=N
         title = f"step {atoms.info.get('step', '?')}" + (f", t = {t:.4g}" if t is not None else "")
     ax.set_title(title)
     if colorbar:
-        ax.figure.colorbar(coll, ax=ax, label=QUANTITIES[color], shrink=0.8)
+        ax.figure.colorbar(coll, ax=ax, label=QUANTITIES.get(color, color), shrink=0.8)
     return ax, coll
 
 
@@ -207,7 +220,8 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
     # fixed colour limits over the whole animation
     vals = np.concatenate([quantity(f, color, frames[i - 1] if i else None)
                            for i, f in enumerate(frames)])
-    if color in _DIVERGING:
+    div = _diverging(color, vals)
+    if div:
         m = float(np.max(np.abs(vals))) or 1.0
         kw.setdefault("vmin", -m)
         kw.setdefault("vmax", m)
@@ -215,10 +229,10 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, **kw):
         kw.setdefault("vmin", float(vals.min()))
         kw.setdefault("vmax", float(vals.max()) if vals.max() > vals.min() else float(vals.min()) + 1)
     fig, ax = plt.subplots(figsize=(6, 6))
-    cmap = kw.pop("cmap", None) or ("coolwarm" if color in _DIVERGING else "viridis")
+    cmap = kw.pop("cmap", None) or ("coolwarm" if div else "viridis")
     sm = plt.cm.ScalarMappable(norm=matplotlib.colors.Normalize(kw["vmin"], kw["vmax"]),
                                cmap=cmap)
-    fig.colorbar(sm, ax=ax, label=QUANTITIES[color], shrink=0.8)
+    fig.colorbar(sm, ax=ax, label=QUANTITIES.get(color, color), shrink=0.8)
 
     def draw(i):
         ax.clear()

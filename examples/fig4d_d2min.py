@@ -35,15 +35,13 @@ THRESHOLD = 0.01
 
 def run_case(n, amplitude, eps, seed, periods, lag):
     atoms = packing(n, seed, eps=eps)
-    dyn, st, wall = drive_run(atoms, amplitude, periods)
+    _, st, wall = drive_run(atoms, amplitude, periods)
     t = time.perf_counter()
     ser = D2minSeries(RCUT, lag=lag, normalize=True)
-    for k in range(len(st.pos)):
+    for k in range(len(st.pos)):              # the series analyses each snapshot as it comes
         ser.append(st.frame(k), st.times[k])
-    t_append = time.perf_counter() - t
-    t = time.perf_counter()
     ser.compute()
-    t_d2 = (time.perf_counter() - t) / len(ser.mean)
+    t_d2 = (time.perf_counter() - t) / len(st.pos)
     mean = ser.mean
     frac = ser.fraction_above(THRESHOLD)
     q = max(len(mean) // 4, 1)
@@ -57,7 +55,7 @@ def run_case(n, amplitude, eps, seed, periods, lag):
                 map_positions=st.pos[-1 - lag], map_d2min=ser.particle_d2min[-1],
                 radii=atoms.arrays["radii"],
                 wall_sim_per_period=wall / periods, wall_d2min_per_frame=t_d2,
-                wall_snapshot_per_frame=(st.wall + t_append) / len(st.pos))
+                wall_snapshot_per_frame=st.wall / len(st.pos))
 
 
 def main(argv=None):
@@ -131,18 +129,21 @@ def main(argv=None):
     ax[1].set_xlabel("drive amplitude $\\gamma_d$")
     ax[1].set_ylabel(f"fraction of discs with D2min > {THRESHOLD:g}")
     ax[1].legend(fontsize=8)
-    big = max(a.amplitudes)
+    big = 1e-2 if 1e-2 in a.amplitudes else max(a.amplitudes)
     r = cases[f"{big:g}/{a.eps[0]:g}/{a.seeds[0]}"]
     p = np.asarray(r["map_positions"])
     sc = ax[2].scatter(p[:, 0], p[:, 1], c=np.log10(np.asarray(r["map_d2min"]) + 1e-8),
-                       s=4 * np.asarray(r["radii"]) ** 2, cmap="magma")
+                       s=12 * np.asarray(r["radii"]) ** 2, cmap="magma")
     fig.colorbar(sc, ax=ax[2], label="log10 D2min")
     ax[2].set_aspect("equal")
     ax[2].set_title(f"last {a.lag} T_d, $\\gamma_d$={big:g}, $\\epsilon$={a.eps[0]:g}")
     save_figure(fig, png)
-    keep = {k: {kk: vv for kk, vv in v.items() if kk not in ("map_positions", "map_d2min",
-                                                           "radii")}
-            for k, v in cases.items()}
+    keep = {}
+    for k, v in cases.items():            # time series every 10th pair (keeps the JSON small)
+        keep[k] = {kk: vv for kk, vv in v.items()
+                   if kk not in ("map_positions", "map_d2min", "radii")}
+        for kk in ("times", "mean", "fraction"):
+            keep[k][kk] = np.asarray(v[kk])[::10]
     write_atomic(dict(config=config, summary=summary, performance=perf, cases=keep,
                       wall_s=time.time() - t0), js)
     os.remove(part)

@@ -20,6 +20,7 @@ from .contacts import (
     orientation_histogram,
     predicted_deflection,
     principal_angle,
+    stress_compression_axis,
     strong_contacts,
 )
 from .deformation import D2minSeries, d2min
@@ -28,6 +29,6 @@ from .flow import Clusters, VelocityField, mean_velocities, vortex_clusters
 __all__ += [
     "Clusters", "D2minSeries", "ForceChains", "VelocityField", "axial_difference",
     "bond_angles", "compression_axis", "d2min", "fabric_tensor", "mean_velocities",
-    "orientation_histogram", "predicted_deflection", "principal_angle", "strong_contacts",
-    "vortex_clusters",
+    "orientation_histogram", "predicted_deflection", "principal_angle",
+    "stress_compression_axis", "strong_contacts", "vortex_clusters",
 ]

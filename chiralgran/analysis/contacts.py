@@ -27,6 +27,7 @@ __all__ = [
     "orientation_histogram",
     "predicted_deflection",
     "principal_angle",
+    "stress_compression_axis",
     "strong_contacts",
 ]
 
@@ -76,6 +77,13 @@ def compression_axis(velocity_gradient):
     L = np.asarray(velocity_gradient, float)
     D = 0.5 * (L + L.T)
     return (principal_angle(D) + np.pi / 2) % np.pi
+
+
+def stress_compression_axis(sigma):
+    """Axial angle in [0, pi) of the most compressive principal axis of a stress
+    ``sigma`` (2, 2) (tension-positive, e.g. ``StressAverage.mean``)."""
+    return (principal_angle(0.5 * (np.asarray(sigma, float) + np.asarray(sigma, float).T))
+            + np.pi / 2) % np.pi
 
 
 def orientation_histogram(angles, bins: int = 36, reference: float = 0.0, weights=None):
