@@ -44,6 +44,9 @@ from chiralgran.analysis import VelocityField, mean_velocities, psi6, vortex_clu
 
 NAME = "fig4e_vortices"
 DEFAULT = dict(window=10, spacing=2.0, width=4.0, threshold=1.0)
+#: the finer coarse graining at which the main study shows a mirror-symmetric dA (see
+#: docs/validation.md); the maps analyse both
+FINE = dict(DEFAULT, width=2.0)
 MIN_SIZE = 4
 WINDOWS = (2, 5, 10, 20, 50)
 GRIDS = ((1.0, 2.0), (2.0, 2.0), (2.0, 4.0), (4.0, 8.0))
@@ -201,10 +204,14 @@ def main_study(a, png, js, part, t0):
                          color="0.6", ms=3)
             s = summary[f"{eps:g}"]
             axi.errorbar([eps], [s[key]], yerr=[s[key + "_err"]], fmt="s", color="k", ms=6)
+            f = s["map_grid"][f"{FINE['spacing']:g}/{FINE['width']:g}"]
+            axi.errorbar([eps + 0.06], [f[key]], yerr=[f[key + "_err"]], fmt="D", color="C3",
+                         ms=5)
         axi.axhline(0, color="0.7", lw=0.8)
         axi.set_xlabel("$\\epsilon$")
         axi.set_ylabel(lab)
-        axi.set_title("grey: seeds (error over windows); black: over seeds", fontsize=8)
+        axi.set_title(f"grey: seeds (error over windows); black: over seeds; red: width "
+                      f"{FINE['width']:g}", fontsize=8)
     save_figure(fig, png)
     write_atomic(dict(config=config, summary=summary,
                       cases={k: {kk: vv for kk, vv in v.items() if kk != "aspects"}
@@ -236,30 +243,34 @@ def map_study(a, name, out, t0):
                 kw["n"] = int(kw["n"])
                 st, info = run(kw["n"], eps, seed, kw["amplitude"], a.equilibrate, periods,
                                phi=kw["phi"], kt=kw["kt"])
-                d = DEFAULT
-                c = dict(info, default=summarise(window_stats(st, d["window"], d["spacing"],
-                                                              d["width"], d["threshold"])))
+                c = dict(info)
+                for lab, d in (("default", DEFAULT), ("fine", FINE)):
+                    c[lab] = summarise(window_stats(st, d["window"], d["spacing"],
+                                                    d["width"], d["threshold"]))
                 cases[key] = c
                 print(f"{param}={val:g} eps={eps:+g} seed={seed}: dA="
-                      f"{c['default']['dA']:+.3f}+-{c['default']['dA_err']:.3f} skew="
+                      f"{c['default']['dA']:+.3f}+-{c['default']['dA_err']:.3f} (fine "
+                      f"{c['fine']['dA']:+.3f}+-{c['fine']['dA_err']:.3f}) skew="
                       f"{c['default']['skew']:+.3f}+-{c['default']['skew_err']:.3f} "
                       f"({info['wall']:.0f} s)", flush=True)
                 write_atomic(dict(config=config, cases=cases), part)
     summary = {}
     for val in values:
         for eps in (0.6, -0.6):
-            per = [cases[f"{val:g}/{eps:g}/{s}"]["default"] for s in seeds]
-            summary[f"{val:g}/{eps:g}"] = over_seeds(per)
+            for lab in ("default", "fine"):
+                per = [cases[f"{val:g}/{eps:g}/{s}"][lab] for s in seeds]
+                summary[f"{val:g}/{eps:g}/{lab}"] = over_seeds(per)
     plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
-    for axi, key in zip(ax, ("dA", "skew", "area")):
+    for axi, (key, lab) in zip(ax, (("dA", "default"), ("dA", "fine"), ("skew", "default"))):
         for eps, col in ((0.6, "C3"), (-0.6, "C0")):
-            y = [summary[f"{v:g}/{eps:g}"][key] for v in values]
-            e = [summary[f"{v:g}/{eps:g}"][key + "_err"] for v in values]
+            y = [summary[f"{v:g}/{eps:g}/{lab}"][key] for v in values]
+            e = [summary[f"{v:g}/{eps:g}/{lab}"][key + "_err"] for v in values]
             axi.errorbar(values, y, yerr=e, fmt="o-", color=col, label=f"$\\epsilon$={eps:+g}")
         axi.axhline(0, color="0.7", lw=0.8)
         axi.set_xlabel(param)
-        axi.set_ylabel(key)
+        d = DEFAULT if lab == "default" else FINE
+        axi.set_ylabel(f"{key} (spacing {d['spacing']:g}, width {d['width']:g})")
         if param in ("amplitude", "kt", "n"):
             axi.set_xscale("log")
     ax[0].legend()

@@ -35,27 +35,37 @@ from chiralgran.measure import ElasticTensor
 
 NAME = "sm_amorphous_moduli"
 #: the protocol used for the tensor and the eps sweep (see the protocol part)
-CHOSEN = dict(amplitude=1e-3, step=1e-4, nsteps=4, alternate=True, relax=20, average=100,
+CHOSEN = dict(amplitude=1e-3, step=1e-4, nsteps=4, alternate=True, relax=5, average=20,
               equilibrate=200)
 #: the protocol grid: (label, overrides of CHOSEN)
 PROTOCOLS = [
-    ("step 1e-5", dict(step=1e-5)),
-    ("step 1e-4", dict(step=1e-4)),
-    ("step 1e-3", dict(step=1e-3)),
-    ("step 1e-4, relax 5 / average 20", dict(relax=5, average=20)),
+    ("step 1e-5, relax 20 / average 100", dict(step=1e-5, relax=20, average=100)),
+    ("step 1e-4, relax 20 / average 100", dict(relax=20, average=100)),
+    ("step 1e-3, relax 20 / average 100", dict(step=1e-3, relax=20, average=100)),
     ("step 1e-4, relax 100 / average 100", dict(relax=100, average=100)),
-    ("step 1e-4, monotonic levels", dict(alternate=False)),
-    ("gamma_d 1e-2, step 1e-4", dict(amplitude=1e-2)),
-    ("gamma_d 1e-2, step 1e-3", dict(amplitude=1e-2, step=1e-3)),
+    ("step 1e-4, relax 20 / average 100, monotonic", dict(relax=20, average=100,
+                                                          alternate=False)),
+    ("step 1e-4, relax 5 / average 20 (chosen)", {}),
+    ("step 1e-4, relax 2 / average 10", dict(relax=2, average=10)),
+    ("step 1e-3, relax 5 / average 20", dict(step=1e-3)),
+    ("step 1e-5, relax 5 / average 20", dict(step=1e-5)),
+    ("step 1e-4, relax 5 / average 20, N 4000", dict(n=4000)),
+    ("gamma_d 1e-2, step 1e-4, relax 20 / average 100", dict(amplitude=1e-2, relax=20,
+                                                              average=100)),
+    ("gamma_d 1e-2, step 1e-3, relax 20 / average 100", dict(amplitude=1e-2, step=1e-3,
+                                                              relax=20, average=100)),
+    ("gamma_d 1e-2, step 1e-4, relax 5 / average 20", dict(amplitude=1e-2)),
+    ("gamma_d 1e-2, step 1e-3, relax 2 / average 10", dict(amplitude=1e-2, step=1e-3,
+                                                            relax=2, average=10)),
 ]
 EPS = (0.0, 0.1, 0.2, 0.3, 0.45, 0.6, 0.75, 0.9)
 
 
-def measure(n, seed, eps, modes=(2, 3), mu=1.0, **proto):
+def measure(n_default, seed, eps, modes=(2, 3), mu=1.0, **proto):
     """ElasticTensor of a fresh packing; returns (ElasticTensor, warnings, sliding
     displacement, bond step)."""
     p = dict(CHOSEN, **proto)
-    atoms = packing(n, seed, eps=eps, mu=mu)
+    atoms = packing(p.get("n", n_default), seed, eps=eps, mu=mu)
     et = ElasticTensor(amplitude=p["amplitude"], period=SCENE["period"], dt=SCENE["dt"],
                        step=p["step"], nsteps=p["nsteps"], alternate=p["alternate"],
                        relax=p["relax"], average=p["average"],
@@ -78,17 +88,45 @@ def row_of(et, msgs):
                 C=et.C, C_err=et.C_err, wall=et.wall_time)
 
 
+def json_key(proto, seed):
+    """Identity of a protocol row: its full protocol and seed."""
+    import json
+    return json.dumps(dict(CHOSEN, **proto, seed=seed), sort_keys=True)
+
+
+def earlier_rows(js, a):
+    """Rows of an earlier complete protocol study (same n and scene), by json_key: a
+    longer study reuses them instead of running them again."""
+    import json
+    if not os.path.exists(js):
+        return {}
+    with open(js) as fh:
+        d = json.load(fh)
+    if d.get("config", {}).get("n") != a.n:
+        return {}
+    out = {}
+    for r in d.get("cases", {}).values():
+        if "protocol" in r:
+            p = dict(r["protocol"])
+            out[json.dumps(dict(p, seed=r["seed"]), sort_keys=True)] = r
+    return out
+
+
 def part_protocol(a, out, t0):
     png, js, part = paths(out, f"{NAME}_protocol")
     config = dict(n=a.n, seeds=a.seeds, chosen=CHOSEN, protocols=PROTOCOLS, scene=SCENE)
     cases = load_partial(part, config)
+    done = earlier_rows(js, a)
     for label, proto in PROTOCOLS:
         for seed in a.seeds:
             key = f"{label}/{seed}"
+            if key not in cases and json_key(proto, seed) in done:
+                cases[key] = dict(done[json_key(proto, seed)], label=label)
             if key in cases:
                 continue
             et, msgs = measure(a.n, seed, 0.6, **proto)
-            cases[key] = dict(row_of(et, msgs), label=label, seed=seed)
+            cases[key] = dict(row_of(et, msgs), label=label, seed=seed,
+                              protocol=dict(CHOSEN, **proto))
             r = cases[key]
             print(f"{label:38s} seed {seed}: G={r['G']:.4f} Ko/G={r['Ko_over_G']:+.3f}+-"
                   f"{r['Ko_over_G_err']:.3f} G1/G2={r['G1']:.4f}/{r['G2']:.4f} linear="

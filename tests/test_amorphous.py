@@ -216,3 +216,69 @@ def test_force_chains_of_uniaxially_compressed_frictionless_packing_follow_the_a
     # the per-contact angle distribution peaks at the axis
     d = np.abs(fc.deflections)
     assert np.mean(d < np.pi / 4) > 0.7
+
+
+def test_stress_compression_axis_of_sheared_stress():
+    """Tension-positive stress -p I + tau (e_x e_y + e_y e_x): compression along 135 deg
+    for tau > 0, 45 deg for tau < 0; an odd part tau_o s2 turns it by -arctan(tau_o/tau)/2,
+    the rotation predicted_deflection gives for Ko/G = tau_o/tau."""
+    from chiralgran.analysis import stress_compression_axis
+    p, tau = 1.0, 0.1
+    s3 = np.array([[0.0, 1.0], [1.0, 0.0]])
+    s2 = np.array([[1.0, 0.0], [0.0, -1.0]])
+    assert stress_compression_axis(-p * np.eye(2) + tau * s3) == pytest.approx(0.75 * np.pi)
+    assert stress_compression_axis(-p * np.eye(2) - tau * s3) == pytest.approx(0.25 * np.pi)
+    for ratio in (0.4, -0.25):
+        sig = -p * np.eye(2) + tau * (s3 + ratio * s2)
+        turn = axial_difference(stress_compression_axis(sig), 0.75 * np.pi)
+        assert turn == pytest.approx(predicted_deflection(Ko=ratio, G=1.0), abs=1e-12)
+
+
+# ------------------------------------------------------------------ long runs (validate)
+def _driven(n, eps, amplitude, seed=1, mu=1.0):
+    atoms = cg.build.bidisperse_packing(n, 0.85, seed=seed)
+    atoms.calc = cg.ChiralGranular(eps=eps, mu=mu)
+    return atoms, cg.DrivenDynamics(atoms, 0.01, drive=cg.OscillatoryShear(amplitude, 1.0))
+
+
+@pytest.mark.validate
+def test_validate_plastic_rearrangements_need_a_large_enough_drive():
+    """Fig. 4d (examples/fig4d_d2min.py, N = 1000, 1000 T_d): at gamma_d = 1e-2 a third or
+    more of the discs rearrange (D2min > 0.01 per neighbour) in every 10 T_d, and keep
+    doing so; at gamma_d = 1e-3 none do.  Here N = 500 over 300 T_d; the glass stays
+    amorphous and spins clockwise for eps = 0.6."""
+    out = {}
+    for amp in (1e-3, 1e-2):
+        atoms, dyn = _driven(500, 0.6, amp)
+        ser = D2minSeries(3.6, lag=10, normalize=True)
+        dyn.attach(lambda: ser.append(atoms, dyn.time), interval=100)   # noqa: B023
+        th0 = atoms.arrays["angles"].copy()
+        dyn.run(30000)
+        ser.compute()
+        f = ser.fraction_above(0.01)
+        out[amp] = (f[:50].mean(), f[-50:].mean())
+        assert np.abs(psi6(atoms)).mean() < 0.62
+        assert np.mean(atoms.arrays["angles"] - th0) < 0            # clockwise
+    assert out[1e-3][1] < 0.01
+    assert out[1e-2][1] > 0.25 and out[1e-2][1] > 0.7 * out[1e-2][0]
+
+
+@pytest.mark.validate
+def test_validate_frictionless_steady_shear_chains_along_the_compression_axis():
+    """A frictionless glass in steady simple shear u_x = gamma y (cg.SteadyShear): the
+    strong-contact fabric, averaged over the flow, points along the compression axis
+    135 deg within 5 deg, and a mirrored shear rate mirrors it to 45 deg."""
+    for rate, axis in ((3e-4, 0.75 * np.pi), (-3e-4, 0.25 * np.pi)):
+        atoms = cg.build.bidisperse_packing(500, 0.85, seed=2)
+        atoms.calc = cg.ChiralGranular(mu=0.0)
+        dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(rate))
+        assert compression_axis(rate * np.array([[0, 1.0], [0, 0]])) == pytest.approx(axis)
+        dyn.run(20000)                                              # strain 0.06
+        fab = []
+        fc = ForceChains(axis=axis)
+        for _ in range(80):
+            dyn.run(250)
+            fab.append(fc.compute(dyn.contacts()).fabric)
+        from chiralgran.analysis import principal_angle
+        ang = principal_angle(np.mean(fab, axis=0))
+        assert abs(np.degrees(axial_difference(ang, axis))) < 5.0

@@ -148,3 +148,23 @@ def test_band_around_the_cell_is_percolating_and_min_size_filters():
     assert len(vortex_clusters(f, 0.5, min_size=2)) == 1
     with pytest.raises(ValueError, match="threshold"):
         vortex_clusters(f, -1.0)
+
+
+def test_viewer_colours_discs_by_a_per_disc_array():
+    """Movie S3 colours the discs by the vorticity at their positions through the viewer:
+    any per-disc array of atoms.arrays is a colour quantity, diverging when signed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from chiralgran.view import quantity, render
+    atoms, _ = _square_lattice(L=20.0, n=10)
+    w = np.linspace(-1.0, 2.0, len(atoms))
+    atoms.arrays["vorticity"] = w
+    assert np.array_equal(quantity(atoms, "vorticity"), w)
+    ax, coll = render(atoms, color="vorticity")
+    assert coll.get_cmap().name == "coolwarm"
+    assert coll.get_clim() == (-2.0, 2.0)           # symmetric about 0
+    plt.close(ax.figure)
+    with pytest.raises(ValueError, match="unknown colour quantity"):
+        quantity(atoms, "vorticty")
