@@ -38,7 +38,7 @@ from _common import pyplot, save_figure
 from sm_amorphous_moduli import CHOSEN
 
 import chiralgran as cg
-from chiralgran.analysis import (ForceChains, axial_difference, fabric_tensor,
+from chiralgran.analysis import (ForceChains, axial_difference, compression_axis,
                                  predicted_deflection, principal_angle,
                                  stress_compression_axis)
 from chiralgran.measure import ElasticTensor
@@ -46,8 +46,11 @@ from chiralgran.observe import StressAverage
 
 NAME = "fig4hij_force_chains"
 AXIS = 0.75 * np.pi
-CASES = [(0.0, 0.0), (1.0, 0.0), (1.0, 0.3), (1.0, -0.3), (1.0, 0.6), (1.0, -0.6),
-         (0.5, 0.6), (0.5, -0.6)]
+#: (mu, eps, sense of the steady shear); (1, +0.6, -1) is the mirror image x -> -x of
+#: (1, -0.6, +1) and must give the opposite deflection
+CASES = [(0.0, 0.0, 1), (1.0, 0.0, 1), (1.0, 0.3, 1), (1.0, -0.3, 1), (1.0, 0.6, 1),
+         (1.0, -0.6, 1), (0.5, 0.6, 1), (0.5, -0.6, 1), (1.0, 0.6, -1)]
+NBLOCKS = 6
 
 
 def moduli(atoms):
@@ -68,20 +71,22 @@ def moduli(atoms):
                 predicted_C=float(predicted_deflection(C=et.C)))
 
 
-def shear_run(atoms, args, driven=True, frames=None):
-    """Steady shear of ``atoms``; per-period chain angles and the stress."""
+def shear_run(atoms, args, driven=True, frames=None, sense=1):
+    """Steady shear of ``atoms`` (u_x = sense * gamma y); per-period chain fabrics and the
+    stress; deflections from that shear's compression axis."""
     nsp = int(round(SCENE["period"] / SCENE["dt"]))
     dg = args.rate * SCENE["period"]
+    axis = compression_axis(sense * np.array([[0.0, 1.0], [0.0, 0.0]]))
     if driven:
         dyn = cg.DrivenDynamics(atoms, SCENE["dt"],
                                 drive=cg.OscillatoryShear(args.amplitude, SCENE["period"]))
     else:
-        dyn = cg.DrivenDynamics(atoms, SCENE["dt"], drive=cg.SteadyShear(args.rate))
-    F = np.array([[1.0, dg], [0.0, 1.0]])
+        dyn = cg.DrivenDynamics(atoms, SCENE["dt"], drive=cg.SteadyShear(sense * args.rate))
+    F = np.array([[1.0, sense * dg], [0.0, 1.0]])
     nper = int(round(args.strain / dg))
     ntrans = int(round(args.transient / dg))
-    fc = ForceChains(axis=AXIS)
-    per_angle, contacts_angles, t_an = [], [], 0.0
+    fc = ForceChains(axis=axis)
+    per_fabric, contacts_angles, t_an = [], [], 0.0
     t0 = time.perf_counter()
     sa = None
     for p in range(nper):
@@ -100,27 +105,32 @@ def shear_run(atoms, args, driven=True, frames=None):
                     contacts_angles.extend(fc.deflections.tolist())
                 t_an += time.perf_counter() - t
         if fab:
-            per_angle.append(float(principal_angle(np.mean(fab, axis=0))))
+            per_fabric.append(np.mean(fab, axis=0))
         if frames is not None and p % max(nper // 30, 1) == 0:
             c = dyn.contacts()
             frames.append((atoms.copy(), c))
     wall = time.perf_counter() - t0 - t_an
     sa.compute()
-    ang = np.array(per_angle)
-    mean_axis = 0.5 * np.angle(np.mean(np.exp(2j * ang))) % np.pi
-    return dict(deflection=float(axial_difference(mean_axis, AXIS)),
-                deflections=axial_difference(ang, AXIS).tolist(),
-                deflection_err=float(np.std(axial_difference(ang, mean_axis), ddof=1)
-                                     / np.sqrt(len(ang) / 10.0)),
+    per_fabric = np.array(per_fabric)
+    ang = np.array([principal_angle(f) for f in per_fabric])
+    blocks = [principal_angle(b.mean(0)) for b in np.array_split(per_fabric, NBLOCKS)]
+    mean_axis = principal_angle(per_fabric.mean(0))
+    bd = axial_difference(blocks, mean_axis)
+    return dict(deflection=float(axial_difference(mean_axis, axis)),
+                deflections=axial_difference(ang, axis).tolist(),
+                block_deflections=axial_difference(blocks, axis).tolist(),
+                deflection_err=float(np.std(bd, ddof=1) / np.sqrt(NBLOCKS)),
+                anisotropy=float(np.diff(np.linalg.eigvalsh(per_fabric.mean(0)))[0]),
                 stress=sa.mean.tolist(),
                 stress_deflection=float(axial_difference(stress_compression_axis(sa.mean),
-                                                         AXIS)),
+                                                         axis)),
                 contact_deflections=np.histogram(contacts_angles, 36,
                                                  range=(-np.pi / 2, np.pi / 2)),
-                wall_sim=wall, wall_analysis=t_an, periods=nper, strain=nper * dg)
+                wall_sim=wall, wall_analysis=t_an, periods=nper, strain=nper * dg,
+                axis=float(axis))
 
 
-def one(mu, eps, seed, args, driven=True):
+def one(mu, eps, sense, seed, args, driven=True):
     atoms = packing(args.n, seed, eps=eps, mu=mu)
     if driven:
         dyn = cg.DrivenDynamics(atoms, SCENE["dt"],
@@ -133,7 +143,7 @@ def one(mu, eps, seed, args, driven=True):
         atoms.calc = cg.ChiralGranular(**dyn.atoms.calc.parameters)
     else:
         m = {}
-    return dict(moduli=m, shear=shear_run(atoms, args, driven))
+    return dict(moduli=m, shear=shear_run(atoms, args, driven, sense=sense))
 
 
 def movie(args, out, t0):
@@ -175,109 +185,125 @@ def movie(args, out, t0):
     print(f"wrote {path} ({os.path.getsize(path) / 1e6:.1f} MB, {time.time() - t0:.0f} s)")
 
 
+def label(mu, eps, sense):
+    return f"{mu:g}/{eps:g}/{sense:+d}"
+
+
 def main(argv=None):
     ap = parser(__doc__, NAME)
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--amplitude", type=float, default=CHOSEN["amplitude"])
     ap.add_argument("--equilibrate", type=int, default=200)
     ap.add_argument("--rate", type=float, default=3e-4, help="steady shear rate (1/time)")
-    ap.add_argument("--strain", type=float, default=0.3, help="total steady strain")
+    ap.add_argument("--strain", type=float, default=0.4, help="total steady strain")
     ap.add_argument("--transient", type=float, default=0.1, help="strain before sampling")
     ap.add_argument("--samples", type=int, default=4, help="contact samples per period")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--undriven", action="store_true", help="cg.SteadyShear alone")
     ap.add_argument("--movie", action="store_true")
     a = ap.parse_args(argv)
+    cases = list(CASES)
+    if a.undriven:
+        cases = [(0.0, 0.0, 1), (1.0, 0.0, 1), (1.0, 0.6, 1), (1.0, -0.6, 1), (1.0, 0.6, -1)]
     if a.quick:
-        a.n, a.equilibrate, a.strain, a.transient, a.seeds = 300, 50, 0.06, 0.03, [1]
-        CASES[:] = [(0.0, 0.0), (1.0, 0.6), (1.0, -0.6)]
+        a.n, a.equilibrate, a.strain, a.transient, a.seeds = 300, 50, 0.12, 0.06, [1]
+        cases = [(0.0, 0.0, 1), (1.0, 0.6, 1), (1.0, -0.6, 1)]
     t0 = time.time()
     if a.movie:
         return movie(a, a.out, t0)
     name = NAME + ("_undriven" if a.undriven else "")
     png, js, part = paths(a.out, name)
-    cases = CASES if not a.undriven else [(0.0, 0.0), (1.0, 0.0), (1.0, 0.6), (1.0, -0.6)]
     config = dict(n=a.n, amplitude=a.amplitude, equilibrate=a.equilibrate, rate=a.rate,
                   strain=a.strain, transient=a.transient, samples=a.samples, seeds=a.seeds,
                   driven=not a.undriven, cases=cases, moduli_protocol=CHOSEN, scene=SCENE)
     done = load_partial(part, config)
-    for mu, eps in cases:
+    for mu, eps, sense in cases:
         for seed in a.seeds:
-            key = f"{mu:g}/{eps:g}/{seed}"
+            key = f"{label(mu, eps, sense)}/{seed}"
             if key in done:
                 continue
-            r = one(mu, eps, seed, a, driven=not a.undriven)
+            r = one(mu, eps, sense, seed, a, driven=not a.undriven)
             done[key] = r
             sh, m = r["shear"], r["moduli"]
-            print(f"mu={mu:g} eps={eps:+g} seed={seed}: chain deflection "
+            print(f"mu={mu:g} eps={eps:+g} shear {sense:+d} seed={seed}: chain deflection "
                   f"{np.degrees(sh['deflection']):+.2f} +- {np.degrees(sh['deflection_err']):.2f}"
-                  f" deg, stress {np.degrees(sh['stress_deflection']):+.2f} deg; Ko/G="
+                  f" deg (anisotropy {sh['anisotropy']:.3f}), stress "
+                  f"{np.degrees(sh['stress_deflection']):+.2f} deg; Ko/G="
                   f"{m.get('Ko_over_G', np.nan):+.3f} -> predicted "
                   f"{np.degrees(m.get('predicted', np.nan)):+.2f} deg "
                   f"(sim {sh['wall_sim']:.0f} s, chains {sh['wall_analysis']:.1f} s)", flush=True)
             write_atomic(dict(config=config, cases=done), part)
-    ref = np.mean([done[f"0/0/{s}"]["shear"]["deflection"] for s in a.seeds])
-    ref_s = np.mean([done[f"0/0/{s}"]["shear"]["stress_deflection"] for s in a.seeds])
+    ref = np.mean([done[f"0/0/+1/{s}"]["shear"]["deflection"] for s in a.seeds])
+    ref_s = np.mean([done[f"0/0/+1/{s}"]["shear"]["stress_deflection"] for s in a.seeds])
     summary = {}
-    for mu, eps in cases:
-        rs = [done[f"{mu:g}/{eps:g}/{s}"] for s in a.seeds]
+    for mu, eps, sense in cases:
+        rs = [done[f"{label(mu, eps, sense)}/{s}"] for s in a.seeds]
         d = np.array([r["shear"]["deflection"] for r in rs])
         sd = np.array([r["shear"]["stress_deflection"] for r in rs])
-        row = dict(mu=mu, eps=eps, deflection=float(d.mean()),
-                   deflection_rel=float(d.mean() - ref),
-                   deflection_err=float(np.sqrt(np.mean([r["shear"]["deflection_err"] ** 2
-                                                         for r in rs]) / len(rs))),
+        err = np.sqrt(np.sum([r["shear"]["deflection_err"] ** 2 for r in rs])) / len(rs)
+        row = dict(mu=mu, eps=eps, sense=sense, deflection=float(d.mean()),
+                   deflection_rel=float(d.mean() - sense * ref), deflection_err=float(err),
                    deflection_seed_sd=float(d.std(ddof=1)) if len(d) > 1 else np.nan,
-                   stress_deflection=float(sd.mean()), stress_deflection_rel=float(sd.mean()
-                                                                                - ref_s))
+                   stress_deflection=float(sd.mean()),
+                   stress_deflection_rel=float(sd.mean() - sense * ref_s),
+                   anisotropy=float(np.mean([r["shear"]["anisotropy"] for r in rs])))
         if rs[0]["moduli"]:
             for k in ("Ko_over_G", "predicted", "predicted_C"):
                 row[k] = float(np.mean([r["moduli"][k] for r in rs]))
             row["linear"] = [bool(r["moduli"]["linear"]) for r in rs]
-        summary[f"{mu:g}/{eps:g}"] = row
+        summary[label(mu, eps, sense)] = row
     plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.3))
-    for (mu, eps), col in zip(cases, ("0.5", "k", "C3", "C0", "C3", "C0", "C1", "C9")):
-        rs = [done[f"{mu:g}/{eps:g}/{s}"] for s in a.seeds]
+    colour = {(0.0, 0.0): "0.5", (1.0, 0.0): "k"}
+    for mu, eps, sense in cases:
+        if sense < 0 or not (mu == 0 or (mu == 1 and abs(eps) == 0.6)):
+            continue
+        rs = [done[f"{label(mu, eps, sense)}/{s}"] for s in a.seeds]
         d = np.degrees(np.concatenate([r["shear"]["deflections"] for r in rs]) - ref)
-        if mu == 0 or abs(eps) == 0.6:
-            ax[0].hist(d, 30, histtype="step", density=True, color=col,
-                       ls="-" if mu in (0, 1) else "--", label=f"mu={mu:g}, eps={eps:+g}")
-    ax[0].set_xlabel("chain deflection per period - frictionless mean (deg)")
-    ax[0].legend(fontsize=7)
-    for (mu, eps) in cases:
-        s = summary[f"{mu:g}/{eps:g}"]
-        ax[1].errorbar([eps + 0.02 * (mu == 0.5)], [np.degrees(s["deflection_rel"])],
-                       yerr=[np.degrees(s["deflection_err"])], fmt="o" if mu else "s",
-                       color="C%d" % (0 if mu == 1 else 1 if mu == 0.5 else 7))
-        ax[1].plot([eps + 0.02 * (mu == 0.5)], [np.degrees(s["stress_deflection_rel"])], "x",
-                   color="k")
-    ax[1].set_xlabel("eps (o: chains, mu = 1 blue / 0.5 orange; x: stress axis)")
+        ax[0].hist(d, 30, histtype="step", density=True, lw=1.5,
+                   color=colour.get((mu, eps), "C0" if eps > 0 else "C3"),
+                   label=f"mu={mu:g}, eps={eps:+g}")
+    ax[0].set_xlabel("chain deflection per period - frictionless mean (deg, ccw +)")
+    ax[0].set_ylabel("density")
+    ax[0].legend(fontsize=8)
+    for mu, eps, sense in cases:
+        s = summary[label(mu, eps, sense)]
+        x = eps + 0.03 * (mu == 0.5) - 0.03 * (sense < 0)
+        c = "C7" if mu == 0 else ("C0" if mu == 1 else "C1")
+        ax[1].errorbar([x], [np.degrees(s["deflection_rel"])],
+                       yerr=[np.degrees(s["deflection_err"])], fmt="o" if sense > 0 else "v",
+                       color=c)
+        ax[1].plot([x], [np.degrees(s["stress_deflection_rel"])], "x", color="k")
+    ax[1].set_xlabel("eps (o: chains, mu = 1 blue, 0.5 orange; v: mirrored shear; "
+                     "x: stress axis)", fontsize=8)
     ax[1].set_ylabel("deflection - frictionless (deg, ccw +)")
     ax[1].axhline(0, color="0.7", lw=0.8)
     if not a.undriven:
-        x = np.linspace(-0.6, 0.6, 100)
-        ax[2].plot(x, np.degrees(-0.5 * np.arctan(x)), "k-", label="-arctan(Ko/G)/2")
-        for (mu, eps) in cases:
-            s = summary[f"{mu:g}/{eps:g}"]
-            if mu == 0:
+        x = np.linspace(-0.3, 0.3, 100)
+        ax[2].plot(x, np.degrees(-0.5 * np.arctan(x)), "k-", label="$-\\arctan(K^o/G)/2$")
+        for mu, eps, sense in cases:
+            s = summary[label(mu, eps, sense)]
+            if mu == 0 or sense < 0:
                 continue
             ax[2].errorbar([s["Ko_over_G"]], [np.degrees(s["deflection_rel"])],
                            yerr=[np.degrees(s["deflection_err"])], fmt="o",
                            color="C0" if mu == 1 else "C1")
             ax[2].plot([s["Ko_over_G"]], [np.degrees(s["stress_deflection_rel"])], "x",
                        color="k")
-        ax[2].set_xlabel("Ko / G (same packing)")
+        ax[2].set_xlabel("Ko / G (same packing; o: chains mu = 1 / 0.5, x: stress axis)",
+                         fontsize=8)
         ax[2].set_ylabel("deflection - frictionless (deg, ccw +)")
         ax[2].legend(fontsize=8)
+    else:
+        ax[2].axis("off")
     save_figure(fig, png)
     write_atomic(dict(config=config, summary=summary, reference_frictionless=ref,
                       cases=done, wall_s=time.time() - t0), js)
     os.remove(part)
     print(f"wrote {png} and {js} ({time.time() - t0:.0f} s)")
     for k, s in summary.items():
-        print(k, {kk: (round(np.degrees(v), 2) if "defl" in kk or "pred" in kk else v)
-                  for kk, v in s.items() if kk not in ("mu", "eps")})
+        print(k, {kk: (round(float(np.degrees(v)), 2) if "defl" in kk or "pred" in kk else v)
+                  for kk, v in s.items() if kk not in ("mu", "eps", "sense")})
 
 
 if __name__ == "__main__":
