@@ -53,15 +53,18 @@ CASES = [(0.0, 0.0, 1), (1.0, 0.0, 1), (1.0, 0.3, 1), (1.0, -0.3, 1), (1.0, 0.6,
 NBLOCKS = 6
 
 
-def moduli(atoms):
-    """G, Ko and the predicted deflection of a copy of the driven packing."""
-    b = atoms.copy()
-    b.calc = cg.ChiralGranular(**atoms.calc.parameters)
+def moduli(n, seed, mu, eps):
+    """G, Ko and the predicted deflection of the packing: ``ElasticTensor`` with the
+    protocol CHOSEN (including its equilibration) on the same built packing (same seed),
+    i.e. the measurement of examples/sm_amorphous_moduli.py.  (A copy of the driven
+    state would start without the tangential contact history.)"""
+    import warnings
+    b = packing(n, seed, eps=eps, mu=mu)
     p = CHOSEN
     et = ElasticTensor(amplitude=p["amplitude"], period=SCENE["period"], dt=SCENE["dt"],
                        step=p["step"], nsteps=p["nsteps"], alternate=p["alternate"],
-                       relax=p["relax"], average=p["average"], equilibrate=0, modes=(2, 3))
-    import warnings
+                       relax=p["relax"], average=p["average"], equilibrate=p["equilibrate"],
+                       modes=(2, 3))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         et.compute(b)
@@ -71,13 +74,16 @@ def moduli(atoms):
                 predicted_C=float(predicted_deflection(C=et.C)))
 
 
-def shear_run(atoms, args, driven=True, frames=None, sense=1):
-    """Steady shear of ``atoms`` (u_x = sense * gamma y); per-period chain fabrics and the
-    stress; deflections from that shear's compression axis."""
+def shear_run(atoms, args, driven=True, frames=None, sense=1, dyn=None):
+    """Steady shear of ``atoms`` (u_x = sense * gamma y), continuing the driven dynamics
+    ``dyn`` if given; per-period chain fabrics and the stress; deflections from that
+    shear's compression axis."""
     nsp = int(round(SCENE["period"] / SCENE["dt"]))
     dg = args.rate * SCENE["period"]
     axis = compression_axis(sense * np.array([[0.0, 1.0], [0.0, 0.0]]))
-    if driven:
+    if dyn is not None:
+        pass
+    elif driven:
         dyn = cg.DrivenDynamics(atoms, SCENE["dt"],
                                 drive=cg.OscillatoryShear(args.amplitude, SCENE["period"]))
     else:
@@ -107,8 +113,9 @@ def shear_run(atoms, args, driven=True, frames=None, sense=1):
         if fab:
             per_fabric.append(np.mean(fab, axis=0))
         if frames is not None and p % max(nper // 30, 1) == 0:
-            c = dyn.contacts()
-            frames.append((atoms.copy(), c))
+            f = atoms.copy()
+            f.info["time"] = dyn.time
+            frames.append((f, dyn.contacts()))
     wall = time.perf_counter() - t0 - t_an
     sa.compute()
     per_fabric = np.array(per_fabric)
@@ -133,17 +140,16 @@ def shear_run(atoms, args, driven=True, frames=None, sense=1):
 def one(mu, eps, sense, seed, args, driven=True):
     atoms = packing(args.n, seed, eps=eps, mu=mu)
     if driven:
+        nsp = int(round(SCENE["period"] / SCENE["dt"]))
         dyn = cg.DrivenDynamics(atoms, SCENE["dt"],
                                 drive=cg.OscillatoryShear(args.amplitude, SCENE["period"]))
-        dyn.run(args.equilibrate * int(round(SCENE["period"] / SCENE["dt"])))
-        m = moduli(atoms) if mu > 0 else dict(G=np.nan, Ko=0.0, Ko_over_G=0.0,
-                                              Ko_over_G_err=0.0, predicted=0.0,
-                                              predicted_C=0.0, linear=True)
-        atoms = atoms.copy()
-        atoms.calc = cg.ChiralGranular(**dyn.atoms.calc.parameters)
+        dyn.run(args.equilibrate * nsp)
+        m = moduli(args.n, seed, mu, eps) if mu > 0 else dict(
+            G=np.nan, Ko=0.0, Ko_over_G=0.0, Ko_over_G_err=0.0, predicted=0.0,
+            predicted_C=0.0, linear=True)
     else:
-        m = {}
-    return dict(moduli=m, shear=shear_run(atoms, args, driven, sense=sense))
+        m, dyn = {}, None
+    return dict(moduli=m, shear=shear_run(atoms, args, driven, sense=sense, dyn=dyn))
 
 
 def movie(args, out, t0):
@@ -158,9 +164,7 @@ def movie(args, out, t0):
     dyn = cg.DrivenDynamics(atoms, SCENE["dt"],
                             drive=cg.OscillatoryShear(args.amplitude, SCENE["period"]))
     dyn.run(args.equilibrate * 100)
-    b = atoms.copy()
-    b.calc = cg.ChiralGranular(**atoms.calc.parameters)
-    shear_run(b, args, True, frames=frames)
+    shear_run(atoms, args, True, frames=frames, dyn=dyn)
     fig, ax = plt.subplots(figsize=(6, 6))
 
     def draw(k):
@@ -201,6 +205,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--undriven", action="store_true", help="cg.SteadyShear alone")
     ap.add_argument("--movie", action="store_true")
+    ap.add_argument("--from-json", action="store_true",
+                    help="redraw the figure and summary from the JSON of an earlier run")
     a = ap.parse_args(argv)
     cases = list(CASES)
     if a.undriven:
@@ -217,6 +223,14 @@ def main(argv=None):
                   strain=a.strain, transient=a.transient, samples=a.samples, seeds=a.seeds,
                   driven=not a.undriven, cases=cases, moduli_protocol=CHOSEN, scene=SCENE)
     done = load_partial(part, config)
+    if a.from_json:
+        import json
+        with open(js) as fh:
+            old = json.load(fh)
+        config, done = old["config"], old["cases"]
+        cases = [tuple(c) for c in config["cases"]]
+        a.seeds = config["seeds"]
+        t0 = time.time() - old.get("wall_s", 0.0)
     for mu, eps, sense in cases:
         for seed in a.seeds:
             key = f"{label(mu, eps, sense)}/{seed}"
@@ -252,6 +266,29 @@ def main(argv=None):
                 row[k] = float(np.mean([r["moduli"][k] for r in rs]))
             row["linear"] = [bool(r["moduli"]["linear"]) for r in rs]
         summary[label(mu, eps, sense)] = row
+    # odd (antisymmetric in eps) and even parts at fixed shear sense, and the mirror check
+    odd = {}
+    for mu, eps, sense in cases:
+        if eps > 0 and sense > 0 and label(mu, -eps, 1) in summary:
+            sp, sm = summary[label(mu, eps, 1)], summary[label(mu, -eps, 1)]
+            row = dict(odd=0.5 * (sp["deflection"] - sm["deflection"]),
+                       even=0.5 * (sp["deflection"] + sm["deflection"]),
+                       err=0.5 * np.hypot(sp["deflection_err"], sm["deflection_err"]),
+                       seed_sd=0.5 * np.hypot(sp["deflection_seed_sd"],
+                                              sm["deflection_seed_sd"]),
+                       stress_odd=0.5 * (sp["stress_deflection"] - sm["stress_deflection"]),
+                       stress_even=0.5 * (sp["stress_deflection"] + sm["stress_deflection"]))
+            if "Ko_over_G" in sp:
+                kg = 0.5 * (sp["Ko_over_G"] - sm["Ko_over_G"])
+                row.update(Ko_over_G_odd=kg, predicted=float(-0.5 * np.arctan(kg)))
+            odd[f"{mu:g}/{eps:g}"] = row
+    mirror = {}
+    for mu, eps, sense in cases:
+        if sense < 0 and label(mu, -eps, 1) in summary:
+            mirror[label(mu, eps, sense)] = dict(
+                deflection=summary[label(mu, eps, sense)]["deflection"],
+                mirror_of=label(mu, -eps, 1),
+                minus_mirror=-summary[label(mu, -eps, 1)]["deflection"])
     plt = pyplot()
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.3))
     colour = {(0.0, 0.0): "0.5", (1.0, 0.0): "k"}
@@ -268,14 +305,15 @@ def main(argv=None):
     ax[0].legend(fontsize=8)
     for mu, eps, sense in cases:
         s = summary[label(mu, eps, sense)]
-        x = eps + 0.03 * (mu == 0.5) - 0.03 * (sense < 0)
+        # a mirrored shear is drawn as its mirror image: at -eps, with the opposite sign
+        x = sense * eps + 0.03 * (mu == 0.5) + 0.03 * (sense < 0)
         c = "C7" if mu == 0 else ("C0" if mu == 1 else "C1")
-        ax[1].errorbar([x], [np.degrees(s["deflection_rel"])],
+        ax[1].errorbar([x], [np.degrees(sense * s["deflection_rel"])],
                        yerr=[np.degrees(s["deflection_err"])], fmt="o" if sense > 0 else "v",
                        color=c)
-        ax[1].plot([x], [np.degrees(s["stress_deflection_rel"])], "x", color="k")
-    ax[1].set_xlabel("eps (o: chains, mu = 1 blue, 0.5 orange; v: mirrored shear; "
-                     "x: stress axis)", fontsize=8)
+        ax[1].plot([x], [np.degrees(sense * s["stress_deflection_rel"])], "x", color="k")
+    ax[1].set_xlabel("eps (o: chains, mu = 1 blue, 0.5 orange; v: mirror image of "
+                     "(+0.6, -shear); x: stress axis)", fontsize=8)
     ax[1].set_ylabel("deflection - frictionless (deg, ccw +)")
     ax[1].axhline(0, color="0.7", lw=0.8)
     if not a.undriven:
@@ -297,13 +335,20 @@ def main(argv=None):
     else:
         ax[2].axis("off")
     save_figure(fig, png)
-    write_atomic(dict(config=config, summary=summary, reference_frictionless=ref,
-                      cases=done, wall_s=time.time() - t0), js)
-    os.remove(part)
+    write_atomic(dict(config=config, summary=summary, odd_even=odd, mirror=mirror,
+                      reference_frictionless=ref, cases=done, wall_s=time.time() - t0), js)
+    if os.path.exists(part):
+        os.remove(part)
     print(f"wrote {png} and {js} ({time.time() - t0:.0f} s)")
     for k, s in summary.items():
         print(k, {kk: (round(float(np.degrees(v)), 2) if "defl" in kk or "pred" in kk else v)
                   for kk, v in s.items() if kk not in ("mu", "eps", "sense")})
+    for k, s in odd.items():
+        print("odd/even", k, {kk: round(float(np.degrees(v)), 2) if kk != "Ko_over_G_odd"
+                              else round(v, 3) for kk, v in s.items()})
+    for k, s in mirror.items():
+        print("mirror", k, {kk: round(float(np.degrees(v)), 2) if kk != "mirror_of" else v
+                            for kk, v in s.items()})
 
 
 if __name__ == "__main__":
