@@ -6,7 +6,9 @@ other in the same run (so the ratios are side by side on the same machine load):
 
 * D2minSeries (rcut 3.6, lag 10, streaming, skin neighbour list);
 * VelocityField + vorticity + vortex_clusters of the window of the last 10 periods
-  (spacing 2, width 4, threshold 1 r.m.s.);
+  (spacing 2, width 4, threshold 1 r.m.s.), every period (a sliding window) and, as in
+  examples/fig4e_vortices.py, once per window of 10 periods (non-overlapping windows;
+  the observer still runs every period and keeps the snapshot);
 * ForceChains of ``dyn.contacts()`` (strong network, fabric, deflection).
 
 Each observer times itself; the simulation time is the wall time of the run minus the
@@ -64,13 +66,28 @@ def bench(n, periods, seed=1):
             w = VelocityField(spacing=2.0, width=4.0).compute(a1, v).vorticity
             vortex_clusters(w, float(np.sqrt(np.mean(w ** 2))), cell=a1, min_size=4)
 
+    last = {}
+
+    def vort_windows():
+        if "ref" not in last:
+            last["ref"] = (atoms.copy(), dyn.time)
+            return
+        a0, t0 = last["ref"]
+        if dyn.time - t0 >= 10.0 - 1e-9:
+            a1 = atoms.copy()
+            v = mean_velocities(a0, a1, dyn.time - t0)
+            w = VelocityField(spacing=2.0, width=4.0).compute(a1, v).vorticity
+            vortex_clusters(w, float(np.sqrt(np.mean(w ** 2))), cell=a1, min_size=4)
+            last["ref"] = (a1, dyn.time)
+
     fc = ForceChains()
 
     def chains():
         fc.compute(dyn.contacts())
         _ = fc.deflection
 
-    obs = {"d2min": Timed(d2), "vorticity+clusters": Timed(vort), "force chains": Timed(chains)}
+    obs = {"d2min": Timed(d2), "vorticity+clusters": Timed(vort),
+           "vorticity per window": Timed(vort_windows), "force chains": Timed(chains)}
     for o in obs.values():
         dyn.attach(o, interval=100)
     t = time.perf_counter()
@@ -82,8 +99,9 @@ def bench(n, periods, seed=1):
                ns_per_particle_step=per / (100 * n) * 1e9)
     for k, o in obs.items():
         out[k] = dict(per_frame_s=o.wall / o.calls, fraction=o.wall / o.calls / per)
-    out["all"] = dict(per_frame_s=sum(o.wall for o in obs.values()) / periods,
-                      fraction=sum(o.wall for o in obs.values()) / sim)
+    used = ("d2min", "vorticity+clusters", "force chains")
+    out["all (sliding window)"] = dict(per_frame_s=sum(obs[k].wall for k in used) / periods,
+                                       fraction=sum(obs[k].wall for k in used) / sim)
     return out
 
 
@@ -99,7 +117,8 @@ def main(argv=None):
         res.append(r)
         print(f"N = {n}: simulation {r['sim_per_period_s'] * 1e3:.1f} ms / period "
               f"({r['ns_per_particle_step']:.0f} ns per particle-step)")
-        for k in ("d2min", "vorticity+clusters", "force chains", "all"):
+        for k in ("d2min", "vorticity+clusters", "vorticity per window", "force chains",
+                  "all (sliding window)"):
             print(f"  {k:20s} {r[k]['per_frame_s'] * 1e3:6.2f} ms / frame = "
                   f"{100 * r[k]['fraction']:5.1f} % of a period")
     os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)

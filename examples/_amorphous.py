@@ -22,9 +22,10 @@ SCENE = dict(phi=0.85, radii=(1.0, 1.4), fraction=0.5, dt=0.01, period=1.0)
 
 
 def parser(doc, name):
-    """Parser with ``--out`` (a folder; default ``./figures``) and ``--quick``."""
+    """Parser with ``--out`` (a folder; default ``chiralgran_figures`` in the working
+    folder, as the other examples) and ``--quick``."""
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
-    ap.add_argument("--out", default="figures",
+    ap.add_argument("--out", default="chiralgran_figures",
                     help=f"output folder for {name}.png/.json (e.g. docs/figures)")
     ap.add_argument("--quick", action="store_true", help="a small, fast version of the run")
     return ap
