@@ -5,6 +5,7 @@ Layout (T frames, N discs, everything float64 unless noted)::
     h5md/                       attrs version=[1, 1]; author/ (name), creator/ (name, version)
     particles/all/
         box/                    attrs dimension=2, boundary=["periodic"|"none"] * 2
+                                (dimension=3: the discs embedded in 3D, see H5MDWriter)
             edges/{step,time,value (T, 2, 2)}   cell vectors as rows (ASE convention)
         position/{step (T,) int64, time (T,), value (T, N, 2)}
         velocity/{..., value (T, N, 2)}
@@ -32,6 +33,7 @@ is skipped by the reader and dropped by an appending writer.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import warnings
@@ -43,7 +45,14 @@ from ase.calculators.singlepoint import SinglePointCalculator
 
 from .defaults import disc_inertia
 
-__all__ = ["H5MDWriter", "H5MDReader", "read_h5md", "is_h5md", "standard_observables"]
+__all__ = [
+    "H5MDReader",
+    "H5MDWriter",
+    "is_h5md",
+    "read_h5md",
+    "run_parameters",
+    "standard_observables",
+]
 
 _PER_FRAME = {  # element: (tail shape from N, source)
     "position": 2, "velocity": 2, "force": 2, "angle": 1, "angular_velocity": 1, "torque": 1,
@@ -63,16 +72,40 @@ def _open_read(path):
 
 def _recover(path):
     """Rewrite a file left open-for-write by a killed writer into a clean copy
-    (written next to it, fsynced, renamed over it): what was written is kept."""
+    (written next to it, fsynced, renamed over it): what was written is kept.
+
+    The whole tree is copied in one ``H5Ocopy``, which keeps the hard links of the shared
+    step/time datasets (copying group by group would make separate copies of them)."""
+    from .runfiles import fsync_dir
     tmp = f"{path}.recover.tmp"
     with _open_read(path) as src, h5py.File(tmp, "w", libver="latest") as dst:
+        src.copy(src["/"], dst, name="_root")
         for key, val in src.attrs.items():
             dst.attrs[key] = val
-        for name in src:
-            src.copy(src[name], dst, name=name)
+        for name in list(dst["_root"]):
+            dst.move(f"_root/{name}", name)
+        del dst["_root"]
     with open(tmp, "rb+") as fh:
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+    fsync_dir(os.path.dirname(os.path.abspath(path)))
+
+
+def _relink_clock(f, step, time):
+    """Make every ``step``/``time`` dataset the shared one again (files recovered by
+    chiralgran <= 0.1.0 had separate copies that stopped growing)."""
+    groups = [f["particles/all"][k] for k in f["particles/all"]
+              if isinstance(f["particles/all"][k], h5py.Group)]
+    groups.append(f["particles/all/box/edges"])
+    if "observables" in f:
+        groups += [f["observables"][k] for k in f["observables"]]
+    if "chiralgran/contacts" in f:
+        groups.append(f["chiralgran/contacts"])
+    for g in groups:
+        for name, ds in (("step", step), ("time", time)):
+            if name in g and g[name] != ds:
+                del g[name]
+                g[name] = ds
 
 
 def is_h5md(path):
@@ -84,6 +117,26 @@ def is_h5md(path):
             return "h5md" in f
     except OSError:
         return False
+
+
+def run_parameters(atoms, dyn=None, n=None):
+    """JSON-able parameters of a run: calculator, drive, point loads, dt, scheme, overlap
+    limit (what a trajectory records in ``parameters/``)."""
+    from . import __version__
+    from .checkpoint import _loads_to_list, calculator_to_dict, drive_to_dict
+    p = {"chiralgran_version": __version__, "n": len(atoms) if n is None else int(n)}
+    calc = getattr(atoms, "calc", None)
+    if calc is not None and hasattr(calc, "parameters"):
+        p["calculator"] = calculator_to_dict(calc)
+    if dyn is not None:
+        try:
+            p["drive"] = drive_to_dict(dyn.drive)
+        except TypeError:
+            p["drive"] = {"type": type(dyn.drive).__name__}
+        p["loads"] = _loads_to_list(dyn.loads)
+        p["dynamics"] = {"dt": float(dyn.dt), "scheme": dyn.scheme,
+                         "max_overlap": float(dyn.max_overlap)}
+    return p
 
 
 def standard_observables(dyn=None):
@@ -136,13 +189,21 @@ class H5MDWriter:
         Frames per HDF5 chunk of the per-particle series.  1 keeps the per-frame flush
         cheap (a flush recompresses the partly filled last chunk); raise it for better
         compression of small systems written rarely.
+    dimension : {2, 3}
+        2: the 2D layout.  3: the same discs embedded in 3D (box dimension 3, edges
+        (T, 3, 3) with the cell's third vector, position/velocity/force (T, N, 3) with
+        z = 0), which the H5MD readers of 3D codes (MDAnalysis) require.  Both read back
+        the same with :class:`H5MDReader`.  When appending, the file's layout is kept.
     """
 
     def __init__(self, path, atoms, dyn=None, mode="w", contacts=False, observables=None,
                  default_observables=True, compression="gzip", compression_opts=4,
-                 velocities=True, forces=True, author=None, frames_per_chunk=1):
+                 velocities=True, forces=True, author=None, frames_per_chunk=1, dimension=2):
         if mode not in ("w", "a"):
             raise ValueError(f"mode must be 'w' or 'a', got {mode!r}")
+        if dimension not in (2, 3):
+            raise ValueError(f"dimension must be 2 or 3, got {dimension!r}")
+        self.dimension = int(dimension)
         self.path = os.fspath(path)
         self.atoms = atoms
         self.dyn = dyn
@@ -157,15 +218,8 @@ class H5MDWriter:
         self._elements = [k for k in _PER_FRAME
                           if (velocities or k != "velocity")
                           and (forces or k not in ("force", "torque"))]
-        self._pair_forces = False
         self._obs_nan = []
         self._frames_per_chunk = max(1, int(frames_per_chunk))
-        if self.contacts and dyn is not None:
-            eng = dyn.engine
-            # fn/ft are only recorded by the force loop when store_pair is set; the
-            # forces already stored (before this writer existed) have none
-            self._pair_forces = bool(eng.store_pair)
-            eng.store_pair = True
         exists = os.path.exists(self.path) and mode == "a"
         # libver="latest" + SWMR: the file on disk stays valid if the run is killed
         # mid-write (HDF5 orders its metadata flushes); all datasets exist before SWMR
@@ -231,17 +285,18 @@ class H5MDWriter:
                                         chunks=(1024,))
         self._time = tmp.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64,
                                         chunks=(1024,))
-        tmp.create_dataset("value", shape=(0, self.n, 2), maxshape=(None, self.n, 2),
-                           dtype=np.float64, chunks=self._chunk((self.n, 2)), **self._comp)
+        d = self.dimension
+        tmp.create_dataset("value", shape=(0, self.n, d), maxshape=(None, self.n, d),
+                           dtype=np.float64, chunks=self._chunk((self.n, d)), **self._comp)
         for name in self._elements:
             if name != "position":
-                self._series(part, name, (self.n,) if _PER_FRAME[name] == 1 else (self.n, 2))
+                self._series(part, name, (self.n,) if _PER_FRAME[name] == 1 else (self.n, d))
         box = part.create_group("box")
-        box.attrs["dimension"] = np.int32(2)
+        box.attrs["dimension"] = np.int32(d)
         pbc = self.atoms.pbc
-        box.attrs["boundary"] = np.array(["periodic" if p else "none" for p in pbc[:2]],
+        box.attrs["boundary"] = np.array(["periodic" if p else "none" for p in pbc[:d]],
                                          dtype=h5py.string_dtype())
-        self._series(box, "edges", (2, 2))
+        self._series(box, "edges", (d, d))
         part.create_dataset("radius", data=np.asarray(self.atoms.arrays["radii"], float))
         part.create_dataset("mass", data=np.asarray(self.atoms.get_masses(), float))
         obs = f.create_group("observables")
@@ -264,22 +319,7 @@ class H5MDWriter:
                                   chunks=(4096,))
 
     def _parameters(self):
-        from . import __version__
-        p = {"chiralgran_version": __version__, "n": self.n}
-        dyn = self.dyn
-        calc = getattr(self.atoms, "calc", None)
-        if calc is not None and hasattr(calc, "parameters"):
-            from .checkpoint import calculator_to_dict
-            p["calculator"] = calculator_to_dict(calc)
-        if dyn is not None:
-            from .checkpoint import drive_to_dict
-            try:
-                p["drive"] = drive_to_dict(dyn.drive)
-            except TypeError:
-                p["drive"] = {"type": type(dyn.drive).__name__}
-            p["dynamics"] = {"dt": float(dyn.dt), "scheme": dyn.scheme,
-                             "max_overlap": float(dyn.engine.overlap_limit)}
-        return p
+        return run_parameters(self.atoms, self.dyn, self.n)
 
     def _open_existing(self):
         f = self.file
@@ -290,11 +330,14 @@ class H5MDWriter:
                              f"atoms has {self.n}; write to a new file")
         self._step = part["position/step"]
         self._time = part["position/time"]
+        self.dimension = int(part["box"].attrs["dimension"])
+        _relink_clock(f, self._step, self._time)
         self._elements = [k for k in _PER_FRAME if k in part]
         have = set(f["observables"].keys()) if "observables" in f else set()
         missing = set(self.observables) - have
         if missing:
-            warnings.warn(f"{self.path} has no observables {sorted(missing)}; not written")
+            warnings.warn(f"{self.path} has no observables {sorted(missing)}; not written",
+                          stacklevel=2)
         self.observables = {k: v for k, v in self.observables.items() if k in have}
         # series in the file that this writer does not compute get NaN, to stay aligned
         self._obs_nan = sorted(have - set(self.observables))
@@ -309,7 +352,7 @@ class H5MDWriter:
     def _truncate(self, nframes):
         """Keep the first ``nframes`` frames (after a resume from an earlier checkpoint)."""
         f = self.file
-        cont = f["chiralgran/contacts"] if "chiralgran/contacts" in f else None
+        cont = f.get("chiralgran/contacts")
         if cont is not None:
             if len(cont["offset"]) > nframes:
                 flat = int(cont["offset"][nframes])
@@ -353,17 +396,18 @@ class H5MDWriter:
             step = nframe
             time = float(atoms.info.get("time", step))
         res = getattr(atoms.calc, "results", {}) if atoms.calc is not None else {}
-        data = {"position": atoms.positions[:, :2],
-                "velocity": atoms.get_velocities()[:, :2],
+        d = self.dimension
+        data = {"position": atoms.positions[:, :d],
+                "velocity": atoms.get_velocities()[:, :d],
                 "angle": atoms.arrays["angles"],
                 "angular_velocity": atoms.arrays["angular_velocities"]}
         frc = res.get("forces")
-        data["force"] = np.asarray(frc)[:, :2] if frc is not None else np.full((self.n, 2), np.nan)
+        data["force"] = np.asarray(frc)[:, :d] if frc is not None else np.full((self.n, d), np.nan)
         tq = res.get("torques")
         data["torque"] = np.asarray(tq) if tq is not None else np.full(self.n, np.nan)
         for name in self._elements:
             self._append(self._ds[name], data[name])
-        self._append(self._ds["box"], atoms.cell.array[:2, :2])
+        self._append(self._ds["box"], atoms.cell.array[:d, :d])
         for name, fn in self.observables.items():
             self._append(self._obs_ds[name], np.asarray(fn(atoms), float))
         for name in self._obs_nan:
@@ -379,23 +423,20 @@ class H5MDWriter:
         cont = self._cont
         if self.dyn is None:
             ii = np.zeros(0, np.int32)
-            sel = dict(i=ii, j=ii, s=np.zeros(0), state=np.zeros(0, np.uint8),
-                       fn=np.zeros(0), ft=np.zeros(0))
+            sel = {"i": ii, "j": ii, "s": np.zeros(0), "state": np.zeros(0, np.uint8),
+                   "fn": np.zeros(0), "ft": np.zeros(0)}
         else:
-            i, j, _, s, st, fn, ft = self.dyn.engine.pairs()
-            m = st != 0
-            if not self._pair_forces:
-                fn = np.full(len(fn), np.nan)
-                ft = np.full(len(ft), np.nan)
-            sel = dict(i=i[m], j=j[m], s=s[m], state=st[m], fn=fn[m], ft=ft[m])
-        self._pair_forces = True
+            # the closed contacts of this frame's state, with their forces: a function of
+            # the state only, so a resumed run writes what the uninterrupted one does
+            c = self.dyn.contacts()
+            sel = {"i": c.i, "j": c.j, "s": c.s, "state": c.state, "fn": c.fn, "ft": c.ft}
         start = cont["i"].shape[0]
         cnt = len(sel["i"])
-        for name in _CONTACT_FIELDS:
+        for name, dtype in _CONTACT_FIELDS.items():
             ds = cont[name]
             ds.resize((start + cnt,))
             if cnt:
-                ds[start:] = sel[name]
+                ds[start:] = np.asarray(sel[name], dtype)
         self._append(cont["offset"], start)
         self._append(cont["count"], cnt)
 
@@ -413,10 +454,8 @@ class H5MDWriter:
         self.close()
 
     def __del__(self):
-        try:
+        with contextlib.suppress(Exception):     # interpreter shutdown: nothing to report
             self.close()
-        except Exception:
-            pass
 
 
 def _value_datasets(f):
@@ -438,7 +477,7 @@ def _readable_frames(f, check=None):
     n = min([f["particles/all/position/step"].shape[0],
              f["particles/all/position/time"].shape[0]]
             + [ds.shape[0] for ds in _value_datasets(f)])
-    cont = f["chiralgran/contacts"] if "chiralgran/contacts" in f else None
+    cont = f.get("chiralgran/contacts")
     if cont is not None:
         n = min(n, cont["offset"].shape[0], cont["count"].shape[0])
     k = n
@@ -485,8 +524,10 @@ class H5MDReader:
         self.n = int(part["radius"].shape[0])
         self.radius = part["radius"][:]
         self.mass = part["mass"][:]
-        bnd = [b.decode() if isinstance(b, bytes) else str(b) for b in part["box"].attrs["boundary"]]
-        self.pbc = tuple(b == "periodic" for b in bnd) + (False,)
+        bnd = [b.decode() if isinstance(b, bytes) else str(b)
+               for b in part["box"].attrs["boundary"]]
+        self.pbc = tuple(b == "periodic" for b in bnd[:2]) + (False,)
+        self.dimension = int(part["box"].attrs["dimension"])
         par = self.file["parameters"].attrs.get("chiralgran") if "parameters" in self.file else None
         self.parameters = json.loads(par) if par else {}
 
@@ -512,10 +553,10 @@ class H5MDReader:
         part = self.file["particles/all"]
         n = self.n
         pos = np.zeros((n, 3))
-        pos[:, :2] = part["position/value"][k]
+        pos[:, :2] = part["position/value"][k][:, :2]
         cell = np.zeros((3, 3))
         cell[2, 2] = 1.0
-        cell[:2, :2] = part["box/edges/value"][k]
+        cell[:2, :2] = part["box/edges/value"][k][:2, :2]
         atoms = Atoms(numbers=np.zeros(n, int), positions=pos, cell=cell, pbc=self.pbc)
         atoms.set_array("radii", self.radius.copy())
         atoms.set_masses(self.mass.copy())
@@ -525,7 +566,7 @@ class H5MDReader:
                         else np.zeros(n))
         if "velocity" in part:
             mom = np.zeros((n, 3))
-            mom[:, :2] = part["velocity/value"][k] * self.mass[:, None]
+            mom[:, :2] = part["velocity/value"][k][:, :2] * self.mass[:, None]
             atoms.set_momenta(mom)
         if "torque" in part:
             atoms.set_array("torques", part["torque/value"][k])
@@ -536,7 +577,7 @@ class H5MDReader:
             atoms.info[name] = np.array(v) if np.ndim(v) else float(v)
         if "force" in part:
             f = np.zeros((n, 3))
-            f[:, :2] = part["force/value"][k]
+            f[:, :2] = part["force/value"][k][:, :2]
             if np.all(np.isfinite(f)):
                 atoms.calc = SinglePointCalculator(atoms, forces=f)
         return atoms
