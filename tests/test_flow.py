@@ -23,8 +23,8 @@ def _square_lattice(L=60.0, n=60, tilt=0.0):
 @pytest.mark.parametrize("tilt", [0.0, 0.3])
 def test_vorticity_of_rigid_rotation_is_twice_its_angular_velocity(Omega, tilt):
     """v = Omega z x (r - c) inside a disc of radius 15 around the centre, zero outside:
-    omega = 2 Omega more than 6 kernel widths inside it (central differences and Gaussian smoothing are exact
-    for a linear field), 0 far outside; also in a tilted cell."""
+    omega = 2 Omega more than 6 kernel widths inside it (central differences and Gaussian
+    smoothing are exact for a linear field), 0 far outside; also in a tilted cell."""
     atoms, H = _square_lattice(tilt=tilt)
     c = H.sum(1) / 2
     d = atoms.positions[:, :2] - c

@@ -22,7 +22,7 @@ __all__ = ["bidisperse_packing"]
 
 def bidisperse_packing(n: int, phi: float, radii=(1.0, 1.4), fraction: float = 0.5,
                        seed=None, max_overlap: float = 0.05, density: float = DENSITY,
-                       steps: int = 50000):
+                       steps: int = 50000, optimizer: str = "ase"):
     """An amorphous packing of two disc sizes at area fraction ``phi``.
 
     Parameters
@@ -45,6 +45,12 @@ def bidisperse_packing(n: int, phi: float, radii=(1.0, 1.4), fraction: float = 0
         Areal mass density (masses pi R_i^2 density).
     steps : int
         Maximum FIRE steps of the relaxation.
+    optimizer : {"ase", "fire"}
+        The relaxation of :func:`~chiralgran.build.relax`. The default is
+        ``ase.optimize.FIRE``, with which every glass of docs/validation.md was made
+        (same seed, same packing). ``"fire"`` (numpy FIRE over a Verlet list) is 4x faster
+        at n = 1000 and gives a statistically equivalent glass (mean |psi6| 0.51 against
+        0.53 at n = 300), but not the same one.
 
     Returns
     -------
@@ -75,6 +81,9 @@ def bidisperse_packing(n: int, phi: float, radii=(1.0, 1.4), fraction: float = 0
     if not 0.0 <= fraction <= 1.0:
         raise ValueError(f"fraction (number fraction of radius {r[0]:g}) must be in [0, 1], "
                          f"got {fraction!r}")
+    from .relax import OPTIMIZERS
+    if optimizer not in OPTIMIZERS:
+        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
     rng = np.random.default_rng(seed)
     n0 = round(fraction * n)
     rad = np.where(np.arange(n) < n0, r[0], r[1])
@@ -82,7 +91,7 @@ def bidisperse_packing(n: int, phi: float, radii=(1.0, 1.4), fraction: float = 0
     side = float(np.sqrt(np.pi * np.sum(rad ** 2) / phi))
     atoms = discs(rng.random((n, 2)) * side, rad, (side, side), density=density)
     try:
-        worst = relax(atoms, max_overlap=max_overlap, steps=steps)
+        worst = relax(atoms, max_overlap=max_overlap, steps=steps, optimizer=optimizer)
     except ValueError:
         raise ValueError(
             f"phi = {phi:g} cannot be reached: the relaxed packing keeps an overlap of "
