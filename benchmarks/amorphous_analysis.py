@@ -14,9 +14,10 @@ other in the same run (so the ratios are side by side on the same machine load):
 Each observer times itself; the simulation time is the wall time of the run minus the
 observers.  Prints and writes ``--json`` (default ``amorphous_analysis.json`` in the
 current folder) with the per-frame costs and their fraction of one simulated period.
-~2 min on one core:
+"all (per window)" is the example studies' set: D2min and force chains every period, the
+vorticity once per window.  The JSON records the load average.  ~1 min on one core:
 
-    python benchmarks/amorphous_analysis.py --json docs/figures/amorphous_analysis.json
+    python benchmarks/amorphous_analysis.py --json benchmarks/results/amorphous_analysis.json
 """
 from __future__ import annotations
 
@@ -102,6 +103,9 @@ def bench(n, periods, seed=1):
     used = ("d2min", "vorticity+clusters", "force chains")
     out["all (sliding window)"] = dict(per_frame_s=sum(obs[k].wall for k in used) / periods,
                                        fraction=sum(obs[k].wall for k in used) / sim)
+    used = ("d2min", "vorticity per window", "force chains")
+    out["all (per window)"] = dict(per_frame_s=sum(obs[k].wall for k in used) / periods,
+                                   fraction=sum(obs[k].wall for k in used) / sim)
     return out
 
 
@@ -113,12 +117,14 @@ def main(argv=None):
     a = ap.parse_args(argv)
     res = []
     for n in a.n:
+        load = os.getloadavg()[0]
         r = bench(n, a.periods)
+        r["load_average_1min"] = [load, os.getloadavg()[0]]     # before, after
         res.append(r)
         print(f"N = {n}: simulation {r['sim_per_period_s'] * 1e3:.1f} ms / period "
               f"({r['ns_per_particle_step']:.0f} ns per particle-step)")
         for k in ("d2min", "vorticity+clusters", "vorticity per window", "force chains",
-                  "all (sliding window)"):
+                  "all (sliding window)", "all (per window)"):
             print(f"  {k:20s} {r[k]['per_frame_s'] * 1e3:6.2f} ms / frame = "
                   f"{100 * r[k]['fraction']:5.1f} % of a period")
     os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
