@@ -3,8 +3,8 @@ their deflection from the compression axis, and the prediction arctan(Ko/G)/2.
 
 For each (mu, eps) and seed, the bidisperse glass (examples/_amorphous.py, N = ``--n``)
 is driven by SLLOD oscillatory shear (gamma_d = ``--amplitude``) for ``--equilibrate``
-periods; a copy of that state gives G and Ko (``ElasticTensor``, modes e2/e3, the protocol
-``CHOSEN`` of examples/sm_amorphous_moduli.py).  The packing is then sheared steadily:
+periods; G and Ko come from ``ElasticTensor`` (modes e2/e3, the protocol ``CHOSEN`` of
+examples/sm_amorphous_moduli.py) in a separate run from the same built packing.  The packing is then sheared steadily:
 simple shear u_x = gamma y at the rate ``--rate`` on top of the drive.  The public API has
 no superposition of two drives, so the steady part is applied as one
 ``DrivenDynamics.apply_strain`` step of rate x T_d per period (quasi-static; a
@@ -21,7 +21,7 @@ Paper (our sign convention, counterclockwise positive): the chains tilt clockwis
 Ko > 0 (eps > 0), counterclockwise for eps < 0, by arctan(Ko/G)/2, measured from the
 frictionless case (deflection 0).
 
-~12 min on one core (8 cases x 2 seeds, N = 1000); ``--quick`` ~1 min; ``--movie``
+~13 min on one core (9 cases x 2 seeds, N = 1000); ``--quick`` ~1 min; ``--movie``
 ~1 min (GIF):
 
     python examples/fig4hij_force_chains.py --out docs/figures [--undriven] [--movie]
@@ -81,12 +81,10 @@ def shear_run(atoms, args, driven=True, frames=None, sense=1, dyn=None):
     nsp = int(round(SCENE["period"] / SCENE["dt"]))
     dg = args.rate * SCENE["period"]
     axis = compression_axis(sense * np.array([[0.0, 1.0], [0.0, 0.0]]))
-    if dyn is not None:
-        pass
-    elif driven:
+    if dyn is None and driven:
         dyn = cg.DrivenDynamics(atoms, SCENE["dt"],
                                 drive=cg.OscillatoryShear(args.amplitude, SCENE["period"]))
-    else:
+    elif dyn is None:
         dyn = cg.DrivenDynamics(atoms, SCENE["dt"], drive=cg.SteadyShear(sense * args.rate))
     F = np.array([[1.0, sense * dg], [0.0, 1.0]])
     nper = int(round(args.strain / dg))
