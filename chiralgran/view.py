@@ -9,7 +9,8 @@ Colour quantities (:data:`QUANTITIES`): ``spin`` (angular velocity), ``dangle``
 spin of the SM; a frame without a predecessor falls back to ``spin`` and its colour bar
 says so), ``angle``, ``force`` (|F|), ``speed`` (|v|), ``radius``, ``psi6`` (|psi6| over
 Voronoi neighbours, :func:`chiralgran.analysis.psi6`), ``coordination`` (number of
-Voronoi neighbours).
+Voronoi neighbours); or the name of any per-disc array in ``atoms.arrays`` (e.g. a
+vorticity interpolated at the discs; diverging colours when it takes both signs).
 """
 from __future__ import annotations
 
@@ -40,8 +41,19 @@ QUANTITIES = {
 _DIVERGING = {"spin", "dangle", "angle"}
 
 
+def _diverging(color, vals):
+    """Diverging colours for signed quantities (and custom arrays of both signs)."""
+    if color in QUANTITIES:
+        return color in _DIVERGING
+    return len(vals) > 0 and float(np.min(vals)) < 0.0 < float(np.max(vals))
+
+
 def quantity(atoms, name, prev=None):
-    """Per-particle values of ``name`` (see :data:`QUANTITIES`) for ``atoms``."""
+    """Per-particle values of ``name`` (see :data:`QUANTITIES`, or a per-disc array of
+    ``atoms.arrays``) for ``atoms``."""
+    custom = atoms.arrays.get(name) if name not in QUANTITIES else None
+    if custom is not None and np.shape(custom) == (len(atoms),):
+        return np.asarray(custom, float)
     if name not in QUANTITIES:
         import difflib
         near = difflib.get_close_matches(str(name), QUANTITIES, n=1)
@@ -114,11 +126,12 @@ def render(atoms, color="spin", prev=None, ax=None, cmap=None, vmin=None, vmax=N
         centres, radii, idx = _periodic_copies(atoms)
     else:
         centres, radii, idx = atoms.positions[:, :2], atoms.arrays["radii"], np.arange(len(atoms))
-    if color in _DIVERGING and vmin is None and vmax is None:
+    div = _diverging(color, vals)
+    if div and vmin is None and vmax is None:
         m = float(np.max(np.abs(vals))) if len(vals) else 1.0
         m = m if m > 0 else 1.0
         vmin, vmax = -m, m
-    cmap = cmap or ("coolwarm" if color in _DIVERGING else "viridis")
+    cmap = cmap or ("coolwarm" if div else "viridis")
     coll = PatchCollection([Circle(c, rr) for c, rr in zip(centres, radii)], cmap=cmap,
                            edgecolor="k", linewidth=0.3)
     coll.set_array(vals[idx])
@@ -213,7 +226,7 @@ def load_frames(path, index=slice(None)):
 def _colour_label(color, prev):
     if color == "dangle" and prev is None:
         return "angular velocity (first frame: no previous frame for the angle change)"
-    return QUANTITIES[color]
+    return QUANTITIES.get(color, color)
 
 
 def save_png(frames, out, frame=-1, color="spin", dpi=150, **kw):
@@ -287,7 +300,8 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, before=None, prog
     prevs = [before] + frames[:-1]
     # fixed colour limits over the whole animation
     vals = np.concatenate([quantity(f, color, p) for f, p in zip(frames, prevs)])
-    if color in _DIVERGING:
+    div = _diverging(color, vals)
+    if div:
         m = float(np.max(np.abs(vals))) or 1.0
         kw.setdefault("vmin", -m)
         kw.setdefault("vmax", m)
@@ -296,7 +310,7 @@ def save_animation(frames, out, color="spin", fps=10, dpi=100, before=None, prog
         kw.setdefault("vmax", float(vals.max()) if vals.max() > vals.min()
                       else float(vals.min()) + 1)
     fig, ax = plt.subplots(figsize=(6, 6))
-    cmap = kw.pop("cmap", None) or ("coolwarm" if color in _DIVERGING else "viridis")
+    cmap = kw.pop("cmap", None) or ("coolwarm" if div else "viridis")
     sm = plt.cm.ScalarMappable(norm=matplotlib.colors.Normalize(kw["vmin"], kw["vmax"]),
                                cmap=cmap)
     # the frames without a predecessor say so in their title (render)

@@ -117,8 +117,12 @@ def relax(atoms, max_overlap: float = 0.05, fmax: float | None = None, steps: in
     fmax : float, optional
         FIRE force criterion (force units); default ``kn * max_overlap * R_min / 10``, a
         tenth of the force of the target overlap, so that the result is well inside it.
+        A packing near jamming can meet this criterion with overlaps still above
+        ``max_overlap`` (large contact forces that cancel on every disc); then FIRE
+        continues with the criterion tightened tenfold, up to ``fmax / 1e4`` (the
+        relaxation of a disordered packing, :func:`~chiralgran.build.bidisperse_packing`).
     steps : int
-        Maximum FIRE steps.
+        Maximum FIRE steps in total (over all tightening stages).
     kn : float
         Normal spring of the relaxation potential (only the ratio to fmax matters).
     maxstep : float, optional
@@ -163,15 +167,28 @@ def relax(atoms, max_overlap: float = 0.05, fmax: float | None = None, steps: in
         raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
     converged = True
     try:
+        f = float(fmax)
         if optimizer == "fire":
             c = _Contacts(atoms, kn, skin=0.5 * rmin)
-            p, converged = _fire(atoms.positions[:, :2].copy(), c, fmax, steps, maxstep)
+            p = atoms.positions[:, :2].copy()
             pos = np.zeros((n, 3))
-            pos[:, :2] = p
-            atoms.positions = pos
+            while True:
+                p, converged = _fire(p, c, f, steps, maxstep)
+                pos[:, :2] = p
+                atoms.positions = pos
+                # converged at f but still too deep: tighten (jammed packings, see fmax)
+                if not (converged and f > fmax * 1e-4
+                        and deepest_overlap(atoms) > max_overlap):
+                    break
+                f *= 0.1
         elif deepest_overlap(atoms) > max_overlap or fmax > 0:
             opt = FIRE(atoms, maxstep=maxstep, logfile=logfile)
-            converged = bool(opt.run(fmax=fmax, steps=int(steps)))
+            while True:
+                converged = bool(opt.run(fmax=f, steps=max(int(steps) - opt.nsteps, 0)))
+                if not (converged and f > fmax * 1e-4 and opt.nsteps < int(steps)
+                        and deepest_overlap(atoms) > max_overlap):
+                    break
+                f *= 0.1
         pos = atoms.positions
         pos[:, 2] = 0.0
         atoms.positions = pos
@@ -180,7 +197,7 @@ def relax(atoms, max_overlap: float = 0.05, fmax: float | None = None, steps: in
     worst = deepest_overlap(atoms)
     if worst > max_overlap and converged:
         raise ValueError(
-            f"the relaxed packing (all forces below fmax = {fmax:.3g}) still has an overlap "
+            f"the relaxed packing (all forces below fmax = {f:.3g}) still has an overlap "
             f"of {worst:.3g} x the smaller radius, above max_overlap = {max_overlap:g}: this "
             "configuration cannot be relaxed below it at this density; lower the packing "
             f"fraction or pass max_overlap >= {worst:.2g}")
