@@ -20,7 +20,7 @@ Usage::
     python benchmarks/throughput.py --plot-only           # redraw from the JSON
 
 Writes benchmarks/results/throughput.json and docs/figures/throughput.png.
-LAMMPS venv: $CHIRALGRAN_LAMMPS_VENV (default <repo>/.venv-lammps; /work/lmpvenv here).
+LAMMPS venv: $CHIRALGRAN_LAMMPS_VENV (default <repo>/.venv-lammps).
 """
 from __future__ import annotations
 
@@ -124,7 +124,7 @@ def _cg_child(n, steps, nthreads, variant):
                 loadavg=load, builds=eng.nbuilds - b0, contacts=int((st > 0).sum()),
                 peak_rss_per_particle=peak / len(atoms),
                 delta_rss_per_particle=(peak - rss0) / len(atoms),
-                module=cg.__file__)
+                module=os.path.join("chiralgran", os.path.basename(cg.__file__)))
 
 
 def _lammps_child(n, steps):
