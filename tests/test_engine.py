@@ -596,3 +596,53 @@ def test_set_loads_on_a_running_dynamics():
     a, b = free(True), free(False)
     np.testing.assert_array_equal(a[0], b[0])
     assert a[1] == b[1] and a[1] == pytest.approx(0.05 / (np.pi / 2), rel=1e-12)
+
+
+@pytest.mark.parametrize("edit", ["none", "position", "momentum", "angle", "spin", "radius", "cell",
+                                  "tiny_position"])
+def test_in_place_edits_between_runs_reach_the_engine(edit):
+    """Whatever a user changes in ``atoms`` between two runs (in place, by any amount, down
+    to one ulp) is committed before the next step: the run continues from the edited state,
+    exactly as a fresh dynamics built on the edited atoms does (the exact-equality fast
+    path of ``check_state`` must not hide a change)."""
+    def edited(a):
+        if edit == "position":
+            a.positions[3, 0] += 0.01
+        elif edit == "tiny_position":
+            a.positions[3, 0] = np.nextafter(a.positions[3, 0], np.inf)
+        elif edit == "momentum":
+            m = a.get_momenta()
+            m[3, 1] += 0.01
+            a.set_momenta(m, apply_constraint=False)
+        elif edit == "angle":
+            a.arrays["angles"][3] += 0.5
+        elif edit == "spin":
+            a.arrays["angular_velocities"][3] += 0.01
+        elif edit == "radius":
+            a.arrays["radii"][3] *= 1.01
+        elif edit == "cell":
+            c = a.cell.array.copy()
+            c[0, 0] *= 1.001
+            a.set_cell(c, scale_atoms=False)
+
+    atoms = cg.build.triangular_lattice(6, 6, 0.92)
+    atoms.calc = cg.ChiralGranular(**PAPER)
+    dyn = cg.DrivenDynamics(atoms, 0.01)
+    dyn.run(20)
+    edited(atoms)
+    fresh = atoms.copy()
+    fresh.calc = cg.ChiralGranular(**PAPER)
+    # a new owner of the edited state: at rest and undriven the lattice has no tangential
+    # history to lose (but round-off), so the two runs agree only if the edit was committed
+    ref = cg.DrivenDynamics(fresh, 0.01)
+    dyn.run(15)
+    ref.run(15)
+    np.testing.assert_array_equal(atoms.positions, fresh.positions)
+    # spins and velocities: equal to round-off of the lost history (1e-16 measured),
+    # far below what any edit above changes
+    np.testing.assert_allclose(atoms.arrays["angular_velocities"],
+                               fresh.arrays["angular_velocities"], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(atoms.get_velocities(), fresh.get_velocities(), rtol=0,
+                               atol=1e-13)
+    np.testing.assert_allclose(atoms.arrays["angles"], fresh.arrays["angles"], rtol=0,
+                               atol=1e-13)
