@@ -41,13 +41,14 @@ if omp:
     lflags.append("-fopenmp")
 print(f"chiralgran: building with OpenMP = {omp}", file=sys.stderr)
 
-#: the compiled core, one extension per concern (docs/architecture.md)
-MODULES = ("_cell", "_nlist", "_forces", "_integrate", "_engine")
+#: the compiled core, one extension per concern (docs/architecture.md), and the private
+#: kernels of the analysis (dotted names below chiralgran)
+MODULES = ("_cell", "_nlist", "_forces", "_integrate", "_engine", "analysis._triangulation")
 
 extensions = [
     Extension(
         f"chiralgran.{name}",
-        [f"chiralgran/{name}.pyx"],
+        [f"chiralgran/{name.replace('.', '/')}.pyx"],
         include_dirs=[np.get_include()],
         extra_compile_args=cflags,
         extra_link_args=lflags,

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..cell import Cell
+from . import _triangulation as _kernel
+from . import order
 from .order import Neighbors, bond_average, bond_psi6, voronoi_neighbors
 
 __all__ = ["Defects", "DislocationTracker", "defects"]
@@ -287,7 +289,10 @@ class Defects:
 
 def _psi6_sorted(i, rij, z, start, n):
     """psi6 of every disc from its bonds, sorted by i (``start`` = offsets of each disc's
-    bonds, ``z`` their numbers): one sum per disc with ``np.add.reduceat``."""
+    bonds, ``z`` their numbers): one sum per disc with ``np.add.reduceat``, or the loop of
+    the compiled kernel."""
+    if order._USE_KERNEL:
+        return _kernel.psi6_sorted(np.ascontiguousarray(rij, float), start)
     v = bond_psi6(rij)
     if len(v) == 0 or np.any(z == 0):
         return bond_average(i, v, n)

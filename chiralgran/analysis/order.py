@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..cell import Cell
+from . import _triangulation as _kernel
 from ._box import freud_frame, require_freud
 
 __all__ = ["BACKENDS", "Neighbors", "bond_average", "coordination", "psi6",
@@ -44,6 +45,10 @@ def _delaunay_bonds(positions, H, pbc=(True, True)):
     return t.i, t.j, t.rij
 
 
+#: run the loops of the triangulation and of psi6 in the compiled kernel
+#: ``_triangulation`` (False: the numpy reference path it is tested against)
+_USE_KERNEL = True
+
 #: image layer of the triangulation, in mean spacings (Delaunay circumcircles of a disc
 #: packing are a spacing or two across)
 _MARGIN = 4.0
@@ -61,7 +66,7 @@ def _safe_incircle(margin, L):
     at most 2 eps; bound of ``_Triangulation._reference``), with a factor 2 of safety."""
     # |d det| <= 3 (4 L e + 4 e^2)(2 L^2 + 4 L e + 4 e^2), which for e <= L is below
     # 24 L^3 e + 216 L^2 e^2: solve that = margin / 2
-    e = _safe_radius(0.5 * margin, 24.0 * L ** 3, 216.0 * L ** 2)
+    e = _safe_radius(0.5 * margin, 24.0 * (L * L * L), 216.0 * (L * L))
     return np.minimum(e, L)
 
 
@@ -69,10 +74,17 @@ class _Triangulation:
     """Delaunay triangulation of discs and a layer of their periodic images, kept as a
     planar triangulation (vertices = image points: owner disc + fractional position;
     counterclockwise triangles; the triangle across each edge) so that it can be
-    re-checked, and repaired by Lawson edge flips, at later positions."""
+    re-checked, and repaired by Lawson edge flips, at later positions.
+
+    The loops (gated checks, flips, bonds, safe distances) run in the compiled kernel
+    ``_triangulation`` unless ``_USE_KERNEL`` was False when the triangulation was made;
+    then numpy runs the same steps (the reference the kernel is tested against: the same
+    triangulations and numbers)."""
 
     def __init__(self, positions, H, pbc):
         from scipy.spatial import Delaunay
+
+        self.compiled = bool(_USE_KERNEL)
 
         cell = Cell(H, pbc)
         n = len(positions)
@@ -124,6 +136,11 @@ class _Triangulation:
     def _derive(self):
         """Bonds of the discs, and one in-circle test per interior edge, from ``simp`` and
         ``nb``."""
+        if self.compiled:
+            (self.i, self.jj, self.j, self.T, self.test, t, v) = _kernel.derive(
+                self.simp, self.nb, self.n, self.idx, self.inner.view(np.uint8))
+            self.test_tv = (t, v)
+            return
         n, simp, nb = self.n, self.simp, self.nb
         touch = np.flatnonzero((simp < n).any(1))
         T = simp[touch]
@@ -178,6 +195,11 @@ class _Triangulation:
     def _reference(self, pts):
         """Remember ``pts`` and, for every triangle and edge test, how far its points may
         move from there before the orientation or the in-circle sign could change."""
+        if self.compiled:
+            self.safe_T2, self.safe_test2, det, cr = _kernel.reference(
+                pts, self.T, self.test, 1e-6 * self.spacing ** 2)
+            self.ref = pts.copy()
+            return np.array([det]), np.array([cr])
         x, y = pts[:, 0], pts[:, 1]
         T = self.T
         ab = np.hypot(x[T[:, 1]] - x[T[:, 0]], y[T[:, 1]] - y[T[:, 0]])
@@ -213,6 +235,8 @@ class _Triangulation:
         if np.max(np.abs(cell.matrix - self.H)) > 0.25 * float(cell.widths.min()):
             return None                                   # a box flip or a large strain
         pts = self._points(positions, H)
+        if self.compiled:
+            return self._update_compiled(pts, max_flips)
         x, y = pts[:, 0], pts[:, 1]
         scale = self.spacing ** 2
         tol = 1e-9 * scale * scale
@@ -252,6 +276,31 @@ class _Triangulation:
         if det.max() >= -tol or cr.min() <= 1e-6 * scale:
             return None
         return pts[self.jj] - pts[self.i], True
+
+    def _update_compiled(self, pts, max_flips):
+        """``update`` after ``_points``, its loops in the compiled kernel."""
+        scale = self.spacing ** 2
+        tol = 1e-9 * scale * scale
+        code, nchk, bad = _kernel.gated_check(
+            pts, self.ref, self.built, (_MARGIN - 3.0) ** 2 * scale, self.T, self.safe_T2,
+            1e-6 * scale, self.test, self.safe_test2, tol)
+        if code:
+            return None       # moved beyond the image layer, folded over, or co-circular
+        if len(bad) == 0:
+            if nchk > 0.3 * self.test.shape[1]:
+                self._reference(pts)                      # most points moved: re-anchor
+            return _kernel.bond_vectors(pts, self.i, self.jj), False
+        t, v = self.test_tv
+        flips = _kernel.lawson(self.simp, self.nb, pts, t[bad], v[bad], tol,
+                               max_flips or 20 * len(bad) + 50)
+        if flips < 0:
+            return None
+        self.n_flips += flips
+        self._derive()
+        det, cr = self._reference(pts)                    # every test, exactly
+        if det.max() >= -tol or cr.min() <= 1e-6 * scale:
+            return None
+        return _kernel.bond_vectors(pts, self.i, self.jj), True
 
     def _lawson(self, x, y, stack, tol, max_flips):
         """Flip non-Delaunay edges until none is left on the stack; False if it takes
