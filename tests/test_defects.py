@@ -155,3 +155,66 @@ def test_incremental_analysis_equals_a_fresh_one_along_a_trajectory():
     dyn.run(50 * 40)
     nb = inc._neighbors
     assert nb.n_reused + nb.n_repaired > 0 and nb.n_repaired > 0  # both paths were taken
+
+
+def _compare_compiled_and_numpy(fast, slow, at, monkeypatch):
+    """Analyse ``at`` with the compiled and the numpy path; assert they agree."""
+    from chiralgran.analysis import order
+
+    monkeypatch.setattr(order, "_USE_KERNEL", True)
+    a = fast.compute(at)
+    monkeypatch.setattr(order, "_USE_KERNEL", False)
+    b = slow.compute(at)
+    na, nb = a._neighbors, b._neighbors
+    assert na._tri.compiled and not nb._tri.compiled
+    assert ((na.n_built, na.n_reused, na.n_repaired, na._tri.n_flips)
+            == (nb.n_built, nb.n_reused, nb.n_repaired, nb._tri.n_flips))
+    assert np.array_equal(na.i, nb.i) and np.array_equal(na.j, nb.j)
+    assert np.array_equal(na.rij, nb.rij)
+    ta, tb = na._tri, nb._tri
+    assert np.array_equal(ta.test, tb.test.T)  # rows (a, b, c, d) vs columns
+    assert np.array_equal(ta.safe_T2, tb.safe_T2)
+    assert np.array_equal(ta.safe_test2, tb.safe_test2)
+    assert np.allclose(a.psi6, b.psi6, rtol=0, atol=1e-14)
+    assert np.array_equal(a.pairs, b.pairs)
+    assert np.allclose(a.burgers_vectors, b.burgers_vectors, atol=1e-12, equal_nan=True)
+
+
+def test_compiled_triangulation_equals_the_numpy_path_along_a_trajectory(monkeypatch):
+    """The compiled kernel of the incremental triangulation (analysis/_triangulation.pyx)
+    against the numpy path it replaces, frame by frame along a driven polycrystal whose
+    structure changes: the same decisions (re-use, flip repair, rebuild; the same number
+    of flips), the same bonds, bit-identical bond vectors, tests and safe distances, psi6
+    to rounding, the same 5-7 pairs and Burgers vectors."""
+    at = cg.build.polycrystal(400, 0.88, 4, seed=11, max_overlap=0.1)
+    at.calc = cg.ChiralGranular(eps=0.6)
+    dyn = cg.DrivenDynamics(at, 0.01, drive=cg.OscillatoryShear(3e-2, 1.0))
+    fast, slow = Defects(), Defects()
+    dyn.attach(lambda: _compare_compiled_and_numpy(fast, slow, at, monkeypatch), interval=50)
+    dyn.run(50 * 40)
+    nb = fast._neighbors
+    assert nb.n_repaired > 0 and nb.n_reused > 0 and nb._tri.n_flips > 0
+
+
+def test_compiled_triangulation_equals_the_numpy_path_on_degenerate_frames(monkeypatch):
+    """The same comparison where every path of the update is taken: a square lattice
+    (every edge co-circular), random displacements that make about half of its edges
+    illegal (Lawson repair), the square lattice again (co-circular: rebuilt), a disc
+    jumping by 1.6 spacings into a hole (beyond the image layer: rebuilt)."""
+    a = 2.2
+    g = (np.arange(12) + 0.5) * a
+    p = np.array([(x, y) for y in g for x in g])
+    base = cg.build.discs(p, 1.0, np.diag([12 * a, 12 * a]))
+    rng = np.random.default_rng(5)
+    fast, slow = Defects(), Defects()
+    flips = []
+    for amp in (0.0, 0.02, 0.05, 0.0, 0.05, 0.2, "jump"):
+        at = base.copy()
+        if amp == "jump":
+            at.positions[7, :2] += (1.5 * a, 0.5 * a)
+        else:
+            at.positions[:, :2] += amp * rng.standard_normal((len(at), 2))
+        _compare_compiled_and_numpy(fast, slow, at, monkeypatch)
+        flips.append(fast._neighbors._tri.n_flips)
+    nb = fast._neighbors
+    assert (nb.n_built, nb.n_repaired) == (3, 4) and min(flips[1], flips[4]) > 100

@@ -8,19 +8,16 @@ numbers; ``tests/test_defects.py`` runs both along a trajectory and compares the
 """
 import numpy as np
 
-from libc.math cimport sqrt, hypot
+from libc.math cimport sqrt, rint
 from libc.stdint cimport int64_t
 from libc.stdlib cimport malloc, realloc, free
 
 
-cdef inline double _incircle(const double* x, const double* y, int64_t a, int64_t b,
-                             int64_t c, int64_t d) noexcept nogil:
-    cdef double ax = x[a] - x[d], ay = y[a] - y[d]
-    cdef double bx = x[b] - x[d], by = y[b] - y[d]
-    cdef double cx = x[c] - x[d], cy = y[c] - y[d]
-    return ((ax * ax + ay * ay) * (bx * cy - by * cx)
-            - (bx * bx + by * by) * (ax * cy - ay * cx)
-            + (cx * cx + cy * cy) * (ax * by - ay * bx))
+# (k + 1) % 3 and (k + 2) % 3 without an integer division
+cdef Py_ssize_t _N1[3]
+cdef Py_ssize_t _N2[3]
+_N1[:] = [1, 2, 0]
+_N2[:] = [2, 0, 1]
 
 
 cdef inline double _incircle_p(const double* P, int64_t a, int64_t b, int64_t c,
@@ -33,10 +30,9 @@ cdef inline double _incircle_p(const double* P, int64_t a, int64_t b, int64_t c,
             + (cx * cx + cy * cy) * (ax * by - ay * bx))
 
 
-cdef inline double _cross(const double* x, const double* y, int64_t p, int64_t q,
-                          int64_t r) noexcept nogil:
-    """(q - p) x (r - p), as ``cr`` of order.py."""
-    return (x[q] - x[p]) * (y[r] - y[p]) - (y[q] - y[p]) * (x[r] - x[p])
+cdef inline double _cross_p(const double* P, int64_t p, int64_t q, int64_t r) noexcept nogil:
+    return ((P[2 * q] - P[2 * p]) * (P[2 * r + 1] - P[2 * p + 1])
+            - (P[2 * q + 1] - P[2 * p + 1]) * (P[2 * r] - P[2 * p]))
 
 
 cdef inline double _safe_radius(double margin, double c1, double c2) noexcept nogil:
@@ -59,37 +55,31 @@ cdef inline double _max4(double a, double b, double c, double d) noexcept nogil:
 def gated_check(const double[:, ::1] pts, const double[:, ::1] ref,
                 const double[:, ::1] built, double max_moved2,
                 const int64_t[:, ::1] T, const double[::1] safe_T2, double min_cr,
-                const int64_t[:, ::1] test, const double[::1] safe_test2, double tol):
-    """The gated tests of ``_Triangulation.update``.
+                const int64_t[:, ::1] test, const double[::1] safe_test2, double tol,
+                double[::1] disp, int64_t[::1] bad):
+    """The gated tests of ``_Triangulation.update``; ``test`` is (K, 4) (a, b, c, d).
 
-    Returns (code, n_checked, bad): code 0 = every checked triangle is counterclockwise
-    (cross product > ``min_cr``), 1 = a disc moved more than sqrt(max_moved2) from where
-    it was triangulated, 2 = a triangle folded over, 3 = a failing edge is (nearly)
-    co-circular; n_checked = edge tests whose points moved past their safe distance;
-    bad = indices of the tests with an in-circle determinant >= -tol (code 0 only).
+    Returns (code, n_checked, n_bad): code 0 = every checked triangle is
+    counterclockwise (cross product > ``min_cr``), 1 = a disc moved more than
+    sqrt(max_moved2) from where it was triangulated, 2 = a triangle folded over, 3 = a
+    failing edge is (nearly) co-circular; n_checked = edge tests whose points moved past
+    their safe distance; bad[:n_bad] = the tests with an in-circle determinant >= -tol
+    (code 0 only).  ``disp`` (>= len(pts)) and ``bad`` (>= K) are work space.
     """
     cdef Py_ssize_t npts = pts.shape[0], n = built.shape[0]
-    cdef Py_ssize_t nt = T.shape[0], ne = test.shape[1], k, nbad = 0, nchk = 0
-    cdef double* x = <double*> malloc((3 * npts + 1) * sizeof(double))
-    cdef double* y = x + npts
-    cdef double* disp = y + npts
+    cdef Py_ssize_t nt = T.shape[0], ne = test.shape[0], k, nbad = 0, nchk = 0
+    cdef const double* P = &pts[0, 0]
     cdef double dx, dy, m, det, mv = 0.0
     cdef int code = 0
     cdef int64_t a, b, c, d
-    out = np.empty(ne, np.int64)
-    cdef int64_t[::1] bad = out
-    if x == NULL:
-        raise MemoryError()
     with nogil:
         for k in range(npts):
-            x[k] = pts[k, 0]
-            y[k] = pts[k, 1]
-            dx = x[k] - ref[k, 0]
-            dy = y[k] - ref[k, 1]
+            dx = P[2 * k] - ref[k, 0]
+            dy = P[2 * k + 1] - ref[k, 1]
             disp[k] = dx * dx + dy * dy
         for k in range(n):
-            dx = x[k] - built[k, 0]
-            dy = y[k] - built[k, 1]
+            dx = P[2 * k] - built[k, 0]
+            dy = P[2 * k + 1] - built[k, 1]
             m = dx * dx + dy * dy
             if m > mv:
                 mv = m
@@ -104,23 +94,56 @@ def gated_check(const double[:, ::1] pts, const double[:, ::1] ref,
                 if disp[c] > m:
                     m = disp[c]
                 if m >= safe_T2[k]:
-                    if _cross(x, y, a, b, c) <= min_cr:
+                    if _cross_p(P, a, b, c) <= min_cr:
                         code = 2
                         break
         if code == 0:
             for k in range(ne):
-                a, b, c, d = test[0, k], test[1, k], test[2, k], test[3, k]
+                a, b, c, d = test[k, 0], test[k, 1], test[k, 2], test[k, 3]
                 if _max4(disp[a], disp[b], disp[c], disp[d]) >= safe_test2[k]:
                     nchk += 1
-                    det = _incircle(x, y, a, b, c, d)
+                    det = _incircle_p(P, a, b, c, d)
                     if det >= -tol:
                         if det <= tol:
                             code = 3
                             break
                         bad[nbad] = k
                         nbad += 1
-    free(x)
-    return code, nchk, out[:nbad]
+    return code, nchk, nbad
+
+
+def points(const double[:, ::1] positions, const double[:, ::1] Hinv,
+           const double[:, ::1] H, const double[:, ::1] f_raw, const double[:, ::1] fw,
+           const int64_t[::1] idx, bint pbc_x, bint pbc_y):
+    """``_Triangulation._points``: the image points (K, 2) of the discs at ``positions``
+    (N, 2), each disc's fractional displacement since the triangulation taken to the
+    nearest image along the periodic directions."""
+    cdef Py_ssize_t n = positions.shape[0], npts = idx.shape[0], k
+    cdef double* df = <double*> malloc((2 * n + 1) * sizeof(double))
+    cdef double g0, g1, u
+    cdef int64_t q
+    if df == NULL:
+        raise MemoryError()
+    out = np.empty((npts, 2))
+    cdef double[:, ::1] pts = out
+    with nogil:
+        for k in range(n):
+            u = positions[k, 0] * Hinv[0, 0] + positions[k, 1] * Hinv[0, 1] - f_raw[k, 0]
+            if pbc_x:
+                u = u - rint(u)
+            df[2 * k] = u
+            u = positions[k, 0] * Hinv[1, 0] + positions[k, 1] * Hinv[1, 1] - f_raw[k, 1]
+            if pbc_y:
+                u = u - rint(u)
+            df[2 * k + 1] = u
+        for k in range(npts):
+            q = idx[k]
+            g0 = fw[k, 0] + df[2 * q]
+            g1 = fw[k, 1] + df[2 * q + 1]
+            pts[k, 0] = g0 * H[0, 0] + g1 * H[0, 1]
+            pts[k, 1] = g0 * H[1, 0] + g1 * H[1, 1]
+    free(df)
+    return out
 
 
 def bond_vectors(const double[:, ::1] pts, const int64_t[::1] i, const int64_t[::1] jj):
@@ -169,30 +192,25 @@ def psi6_sorted(const double[:, ::1] rij, const int64_t[::1] start):
 
 
 def lawson(int64_t[:, ::1] simp, int64_t[:, ::1] nb, const double[:, ::1] pts,
-           const int64_t[::1] st, const int64_t[::1] sv, double tol, int64_t max_flips):
+           const int64_t[:, ::1] tv, const int64_t[::1] bad, Py_ssize_t nbad, double tol,
+           int64_t max_flips):
     """``_Triangulation._lawson`` on the arrays ``simp``, ``nb`` (changed in place),
-    starting from the stack of edges (st, sv) (the last entry is popped first).
-    Returns the number of flips, or -1 if the repair fails (a quadrilateral is not
-    convex, or more than ``max_flips`` flips)."""
-    cdef Py_ssize_t npts = pts.shape[0], cap = st.shape[0] + 64, top = 0, k
+    starting from the stack of the edges tv[bad[:nbad]] ((triangle, vertex opposite);
+    the last entry is popped first).  Returns the number of flips, or -1 if the repair
+    fails (a quadrilateral is not convex, or more than ``max_flips`` flips)."""
+    cdef Py_ssize_t cap = nbad + 64, top = 0, k
     cdef int64_t* stack = <int64_t*> malloc(2 * cap * sizeof(int64_t))
     cdef int64_t* grown
-    cdef double* x = <double*> malloc((2 * npts + 1) * sizeof(double))
-    cdef double* y = x + npts
+    cdef const double* P = &pts[0, 0]
     cdef int64_t t, v, t2, p, q, r, w, d, A, B, C, D, flips = 0, nw
     cdef int failed = 0
-    if stack == NULL or x == NULL:
-        free(stack)
-        free(x)
+    if stack == NULL:
         raise MemoryError()
     with nogil:
-        for k in range(npts):
-            x[k] = pts[k, 0]
-            y[k] = pts[k, 1]
-        for k in range(st.shape[0]):
-            stack[2 * k] = st[k]
-            stack[2 * k + 1] = sv[k]
-        top = st.shape[0]
+        for k in range(nbad):
+            stack[2 * k] = tv[bad[k], 0]
+            stack[2 * k + 1] = tv[bad[k], 1]
+        top = nbad
         while top > 0:
             top -= 1
             t = stack[2 * top]
@@ -201,8 +219,8 @@ def lawson(int64_t[:, ::1] simp, int64_t[:, ::1] nb, const double[:, ::1] pts,
             if t2 < 0:
                 continue
             p = simp[t, v]
-            q = simp[t, (v + 1) % 3]
-            r = simp[t, (v + 2) % 3]
+            q = simp[t, _N1[v]]
+            r = simp[t, _N2[v]]
             nw = 0
             w = -1
             for k in range(3):
@@ -212,19 +230,19 @@ def lawson(int64_t[:, ::1] simp, int64_t[:, ::1] nb, const double[:, ::1] pts,
             if nw != 1:
                 continue
             d = simp[t2, w]
-            if _incircle(x, y, p, q, r, d) <= tol:
+            if _incircle_p(P, p, q, r, d) <= tol:
                 continue
-            if _cross(x, y, p, q, d) <= 0 or _cross(x, y, p, d, r) <= 0:
+            if _cross_p(P, p, q, d) <= 0 or _cross_p(P, p, d, r) <= 0:
                 failed = 1
                 break
             flips += 1
             if flips > max_flips:
                 failed = 1
                 break
-            A = nb[t, (v + 1) % 3]
-            B = nb[t, (v + 2) % 3]
-            C = nb[t2, (w + 1) % 3]
-            D = nb[t2, (w + 2) % 3]
+            A = nb[t, _N1[v]]
+            B = nb[t, _N2[v]]
+            C = nb[t2, _N1[w]]
+            D = nb[t2, _N2[w]]
             simp[t, 0] = p
             simp[t, 1] = q
             simp[t, 2] = d
@@ -262,56 +280,52 @@ def lawson(int64_t[:, ::1] simp, int64_t[:, ::1] nb, const double[:, ::1] pts,
             stack[2 * top + 7] = 1
             top += 4
     free(stack)
-    free(x)
     if failed == 2:
         raise MemoryError()
     return -1 if failed else flips
 
 
 def derive(const int64_t[:, ::1] simp, const int64_t[:, ::1] nb, int64_t n,
-           const int64_t[::1] idx, const unsigned char[::1] inner):
+           const int64_t[::1] idx, const unsigned char[::1] inner, int64_t[:, ::1] T,
+           int64_t[:, ::1] test, int64_t[:, ::1] tv, int64_t[:, ::1] work):
     """``_Triangulation._derive``: the bonds (i, jj, j) of the discs from the directed
-    edges of the triangles (sorted by i, then j, stably), the triangles with a vertex in
-    the inner layer (T), and one in-circle test per interior edge (test (4, K); the
-    triangle and edge (t, v) it belongs to)."""
+    edges of the triangles (sorted by i, then j, stably; new arrays), the triangles with
+    a vertex in the inner layer (written to T[:n_T]), and one in-circle test per
+    interior edge (test[:n_test] = (a, b, c, d), tv[:n_test] = the triangle and the
+    vertex opposite the edge).  T (>= len(simp), 3), test (>= 3 len(simp), 4), tv and
+    work (>= 3 len(simp), 2; scratch) are work space.  Returns (i, jj, j, n_T, n_test)."""
     cdef Py_ssize_t nt = simp.shape[0], k, e, s, u, nbond = 0, nin = 0, ntest = 0
-    cdef int64_t p, q, t2, e1, e2, dd, key_p, key_j, key_q
-    cdef int64_t ub = 3 * nt
-    bi = np.empty(ub, np.int64)
-    bq = np.empty(ub, np.int64)
-    si = np.empty(ub, np.int64)
-    sq = np.empty(ub, np.int64)
-    sj = np.empty(ub, np.int64)
+    cdef int64_t p, t, t2, e1, e2, dd, key_j, key_q
     cnt = np.zeros(n + 1, np.int64)
-    isin_a = np.zeros(nt, np.uint8)
-    inner_t = np.empty(nt, np.int64)
-    cdef int64_t[::1] vbi = bi, vbq = bq, vsi = si, vsq = sq, vsj = sj, vc = cnt
-    cdef int64_t[::1] vin = inner_t
-    cdef unsigned char[::1] isin = isin_a
+    cdef int64_t[::1] vc = cnt
     with nogil:
         for k in range(nt):
             for e in range(3):
                 p = simp[k, e]
                 if p < n:
-                    vbi[nbond] = p
-                    vbq[nbond] = simp[k, (e + 1) % 3]
+                    work[nbond, 0] = p
+                    work[nbond, 1] = simp[k, _N1[e]]
                     vc[p + 1] += 1
                     nbond += 1
         for k in range(n):
             vc[k + 1] += vc[k]
+    si = np.empty(nbond, np.int64)
+    sq = np.empty(nbond, np.int64)
+    sj = np.empty(nbond, np.int64)
+    cdef int64_t[::1] vsi = si, vsq = sq, vsj = sj
+    with nogil:
         # stable counting sort by i, then a stable insertion sort by j within each disc
         for k in range(nbond):
-            p = vbi[k]
+            p = work[k, 0]
             s = vc[p]
             vc[p] += 1
             vsi[s] = p
-            vsq[s] = vbq[k]
-            vsj[s] = idx[vbq[k]]
+            vsq[s] = work[k, 1]
+            vsj[s] = idx[work[k, 1]]
         s = 0
         for k in range(nbond):
             if k + 1 == nbond or vsi[k + 1] != vsi[k]:
-                # segment s..k of one disc
-                for e in range(s + 1, k + 1):
+                for e in range(s + 1, k + 1):          # the bonds s..k of one disc
                     key_j = vsj[e]
                     key_q = vsq[e]
                     u = e
@@ -322,66 +336,60 @@ def derive(const int64_t[:, ::1] simp, const int64_t[:, ::1] nb, int64_t n,
                     vsj[u] = key_j
                     vsq[u] = key_q
                 s = k + 1
+        # work[:, 0] = 1 for the triangles with a vertex in the inner layer
         for k in range(nt):
-            if inner[simp[k, 0]] or inner[simp[k, 1]] or inner[simp[k, 2]]:
-                isin[k] = 1
-                vin[nin] = k
-                nin += 1
-    Ta = np.empty((nin, 3), np.int64)
-    test_a = np.empty((4, 3 * nin), np.int64)
-    tt_a = np.empty(3 * nin, np.int64)
-    tv_a = np.empty(3 * nin, np.int64)
-    cdef int64_t[:, ::1] vT = Ta, vtest = test_a
-    cdef int64_t[::1] vtt = tt_a, vtv = tv_a
-    cdef int64_t t
-    with nogil:
-        for s in range(nin):
-            t = vin[s]
-            vT[s, 0] = simp[t, 0]
-            vT[s, 1] = simp[t, 1]
-            vT[s, 2] = simp[t, 2]
+            work[k, 0] = inner[simp[k, 0]] or inner[simp[k, 1]] or inner[simp[k, 2]]
+        for t in range(nt):
+            if not work[t, 0]:
+                continue
+            T[nin, 0] = simp[t, 0]
+            T[nin, 1] = simp[t, 1]
+            T[nin, 2] = simp[t, 2]
+            nin += 1
             for e in range(3):
                 t2 = nb[t, e]
                 if t2 < 0:
                     continue
-                if isin[t2] and not (t < t2):
+                if work[t2, 0] and not (t < t2):
                     continue
-                e1 = simp[t, (e + 1) % 3]
-                e2 = simp[t, (e + 2) % 3]
+                e1 = simp[t, _N1[e]]
+                e2 = simp[t, _N2[e]]
                 dd = simp[t2, 0]                  # np.argmax of an all-False row: 0
                 for u in range(3):
                     if simp[t2, u] != e1 and simp[t2, u] != e2:
                         dd = simp[t2, u]
                         break
-                vtest[0, ntest] = simp[t, 0]
-                vtest[1, ntest] = simp[t, 1]
-                vtest[2, ntest] = simp[t, 2]
-                vtest[3, ntest] = dd
-                vtt[ntest] = t
-                vtv[ntest] = e
+                test[ntest, 0] = simp[t, 0]
+                test[ntest, 1] = simp[t, 1]
+                test[ntest, 2] = simp[t, 2]
+                test[ntest, 3] = dd
+                tv[ntest, 0] = t
+                tv[ntest, 1] = e
                 ntest += 1
-    return (si[:nbond], sq[:nbond], sj[:nbond], Ta,
-            np.ascontiguousarray(test_a[:, :ntest]), tt_a[:ntest], tv_a[:ntest])
+    return si, sq, sj, nin, ntest
 
 
 def reference(const double[:, ::1] pts, const int64_t[:, ::1] T,
-              const int64_t[:, ::1] test, double margin_cr):
-    """``_Triangulation._reference``: (safe_T2, safe_test2, max in-circle determinant,
-    min cross product) at ``pts``."""
-    cdef Py_ssize_t nt = T.shape[0], ne = test.shape[1], k, u
+              const int64_t[:, ::1] test, double margin_cr, double[::1] vsT,
+              double[::1] vsE):
+    """``_Triangulation._reference``: the squared safe distances of the triangles T
+    (written to vsT[:len(T)]) and of the tests (K, 4) (to vsE[:K]) at ``pts``; returns
+    (max in-circle determinant, min cross product)."""
+    cdef Py_ssize_t nt = T.shape[0], ne = test.shape[0], k, u
     cdef const double* P = &pts[0, 0]
     cdef int64_t a, b, c, d
     cdef double ab, ac, cr, L, s, det, dx, dy, l2, m
     cdef double crmin = np.inf, detmax = -np.inf
     cdef int nan_cr = 0, nan_det = 0
-    sT = np.empty(nt)
-    sE = np.empty(ne)
-    cdef double[::1] vsT = sT, vsE = sE
     with nogil:
         for k in range(nt):
             a, b, c = T[k, 0], T[k, 1], T[k, 2]
-            ab = hypot(P[2 * b] - P[2 * a], P[2 * b + 1] - P[2 * a + 1])
-            ac = hypot(P[2 * c] - P[2 * a], P[2 * c + 1] - P[2 * a + 1])
+            dx = P[2 * b] - P[2 * a]
+            dy = P[2 * b + 1] - P[2 * a + 1]
+            ab = sqrt(dx * dx + dy * dy)
+            dx = P[2 * c] - P[2 * a]
+            dy = P[2 * c + 1] - P[2 * a + 1]
+            ac = sqrt(dx * dx + dy * dy)
             cr = ((P[2 * b] - P[2 * a]) * (P[2 * c + 1] - P[2 * a + 1])
                   - (P[2 * b + 1] - P[2 * a + 1]) * (P[2 * c] - P[2 * a]))
             L = ac if ac > ab else ab
@@ -392,7 +400,7 @@ def reference(const double[:, ::1] pts, const int64_t[:, ::1] T,
             elif cr < crmin:
                 crmin = cr
         for k in range(ne):
-            a, b, c, d = test[0, k], test[1, k], test[2, k], test[3, k]
+            a, b, c, d = test[k, 0], test[k, 1], test[k, 2], test[k, 3]
             det = _incircle_p(P, a, b, c, d)
             l2 = -1.0
             for u in range(3):
@@ -422,5 +430,5 @@ def reference(const double[:, ::1] pts, const int64_t[:, ::1] T,
         crmin = np.nan
     if nan_det:
         detmax = np.nan
-    return sT, sE, detmax, crmin
+    return detmax, crmin
 

@@ -85,6 +85,7 @@ class _Triangulation:
         from scipy.spatial import Delaunay
 
         self.compiled = bool(_USE_KERNEL)
+        self._work = None                 # work space of the compiled path
 
         cell = Cell(H, pbc)
         n = len(positions)
@@ -137,9 +138,23 @@ class _Triangulation:
         """Bonds of the discs, and one in-circle test per interior edge, from ``simp`` and
         ``nb``."""
         if self.compiled:
-            (self.i, self.jj, self.j, self.T, self.test, t, v) = _kernel.derive(
-                self.simp, self.nb, self.n, self.idx, self.inner.view(np.uint8))
-            self.test_tv = (t, v)
+            if self._work is None:
+                m = len(self.simp)
+                self._work = {"T": np.empty((m, 3), np.int64),
+                              "test": np.empty((3 * m, 4), np.int64),
+                              "tv": np.empty((3 * m, 2), np.int64),
+                              "scratch": np.empty((3 * m, 2), np.int64),
+                              "safe_T2": np.empty(m), "safe_test2": np.empty(3 * m),
+                              "bad": np.empty(3 * m, np.int64),
+                              "disp": np.empty(len(self.idx)),
+                              "ref": np.empty((len(self.idx), 2))}
+            w = self._work
+            self.i, self.jj, self.j, nT, ntest = _kernel.derive(
+                self.simp, self.nb, self.n, self.idx, self.inner.view(np.uint8), w["T"],
+                w["test"], w["tv"], w["scratch"])
+            # views of the work space: the compiled path keeps the tests as rows (a, b,
+            # c, d) and (triangle, vertex)
+            self.T, self.test, self.tv = w["T"][:nT], w["test"][:ntest], w["tv"][:ntest]
             return
         n, simp, nb = self.n, self.simp, self.nb
         touch = np.flatnonzero((simp < n).any(1))
@@ -175,6 +190,10 @@ class _Triangulation:
         self.test_tv = (t, v)
 
     def _points(self, positions, H):
+        if self.compiled:
+            return _kernel.points(np.ascontiguousarray(positions, float), np.linalg.inv(H),
+                                  np.ascontiguousarray(H, float), self.f_raw, self.fw,
+                                  self.idx, *self.pbc)
         df = positions @ np.linalg.inv(H).T - self.f_raw
         if all(self.pbc):
             df -= np.rint(df)
@@ -196,14 +215,18 @@ class _Triangulation:
         """Remember ``pts`` and, for every triangle and edge test, how far its points may
         move from there before the orientation or the in-circle sign could change."""
         if self.compiled:
-            self.safe_T2, self.safe_test2, det, cr = _kernel.reference(
-                pts, self.T, self.test, 1e-6 * self.spacing ** 2)
-            self.ref = pts.copy()
+            w = self._work
+            self.safe_T2 = w["safe_T2"][:len(self.T)]
+            self.safe_test2 = w["safe_test2"][:len(self.test)]
+            det, cr = _kernel.reference(pts, self.T, self.test, 1e-6 * self.spacing ** 2,
+                                        self.safe_T2, self.safe_test2)
+            self.ref = w["ref"]
+            self.ref[:] = pts
             return np.array([det]), np.array([cr])
         x, y = pts[:, 0], pts[:, 1]
         T = self.T
-        ab = np.hypot(x[T[:, 1]] - x[T[:, 0]], y[T[:, 1]] - y[T[:, 0]])
-        ac = np.hypot(x[T[:, 2]] - x[T[:, 0]], y[T[:, 2]] - y[T[:, 0]])
+        ab = np.sqrt((x[T[:, 1]] - x[T[:, 0]]) ** 2 + (y[T[:, 1]] - y[T[:, 0]]) ** 2)
+        ac = np.sqrt((x[T[:, 2]] - x[T[:, 0]]) ** 2 + (y[T[:, 2]] - y[T[:, 0]]) ** 2)
         cr = ((x[T[:, 1]] - x[T[:, 0]]) * (y[T[:, 2]] - y[T[:, 0]])
               - (y[T[:, 1]] - y[T[:, 0]]) * (x[T[:, 2]] - x[T[:, 0]]))
         # |d cr| <= 2 eps (|ab| + |ac|) + 4 eps^2 for moves of at most eps
@@ -281,18 +304,18 @@ class _Triangulation:
         """``update`` after ``_points``, its loops in the compiled kernel."""
         scale = self.spacing ** 2
         tol = 1e-9 * scale * scale
-        code, nchk, bad = _kernel.gated_check(
+        w = self._work
+        code, nchk, nbad = _kernel.gated_check(
             pts, self.ref, self.built, (_MARGIN - 3.0) ** 2 * scale, self.T, self.safe_T2,
-            1e-6 * scale, self.test, self.safe_test2, tol)
+            1e-6 * scale, self.test, self.safe_test2, tol, w["disp"], w["bad"])
         if code:
             return None       # moved beyond the image layer, folded over, or co-circular
-        if len(bad) == 0:
-            if nchk > 0.3 * self.test.shape[1]:
+        if nbad == 0:
+            if nchk > 0.3 * len(self.test):
                 self._reference(pts)                      # most points moved: re-anchor
             return _kernel.bond_vectors(pts, self.i, self.jj), False
-        t, v = self.test_tv
-        flips = _kernel.lawson(self.simp, self.nb, pts, t[bad], v[bad], tol,
-                               max_flips or 20 * len(bad) + 50)
+        flips = _kernel.lawson(self.simp, self.nb, pts, self.tv, w["bad"], nbad, tol,
+                               max_flips or 20 * nbad + 50)
         if flips < 0:
             return None
         self.n_flips += flips
