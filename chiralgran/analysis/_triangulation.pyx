@@ -295,9 +295,10 @@ def derive(const int64_t[:, ::1] simp, const int64_t[:, ::1] nb, int64_t n,
     vertex opposite the edge).  T (>= len(simp), 3), test (>= 3 len(simp), 4), tv and
     work (>= 3 len(simp), 2; scratch) are work space.  Returns (i, jj, j, n_T, n_test)."""
     cdef Py_ssize_t nt = simp.shape[0], k, e, s, u, nbond = 0, nin = 0, ntest = 0
-    cdef int64_t p, t, t2, e1, e2, dd, key_j, key_q
+    cdef int64_t p, t, t2, e1, e2, dd
     cnt = np.zeros(n + 1, np.int64)
-    cdef int64_t[::1] vc = cnt
+    cntj = np.zeros(n + 1, np.int64)
+    cdef int64_t[::1] vc = cnt, vcj = cntj
     with nogil:
         for k in range(nt):
             for e in range(3):
@@ -306,36 +307,32 @@ def derive(const int64_t[:, ::1] simp, const int64_t[:, ::1] nb, int64_t n,
                     work[nbond, 0] = p
                     work[nbond, 1] = simp[k, _N1[e]]
                     vc[p + 1] += 1
+                    vcj[idx[simp[k, _N1[e]]] + 1] += 1
                     nbond += 1
         for k in range(n):
             vc[k + 1] += vc[k]
+            vcj[k + 1] += vcj[k]
     si = np.empty(nbond, np.int64)
     sq = np.empty(nbond, np.int64)
     sj = np.empty(nbond, np.int64)
     cdef int64_t[::1] vsi = si, vsq = sq, vsj = sj
     with nogil:
-        # stable counting sort by i, then a stable insertion sort by j within each disc
+        # a stable sort by (i, j), as np.argsort(i * (n + 1) + j, kind="stable"): a
+        # least-significant-first radix sort, a stable counting sort by j (the order of
+        # the bonds, in sj for now), then one by i
         for k in range(nbond):
+            u = vcj[idx[work[k, 1]]]
+            vcj[idx[work[k, 1]]] += 1
+            vsj[u] = k
+        for e in range(nbond):
+            k = vsj[e]
             p = work[k, 0]
             s = vc[p]
             vc[p] += 1
             vsi[s] = p
             vsq[s] = work[k, 1]
-            vsj[s] = idx[work[k, 1]]
-        s = 0
         for k in range(nbond):
-            if k + 1 == nbond or vsi[k + 1] != vsi[k]:
-                for e in range(s + 1, k + 1):          # the bonds s..k of one disc
-                    key_j = vsj[e]
-                    key_q = vsq[e]
-                    u = e
-                    while u > s and vsj[u - 1] > key_j:
-                        vsj[u] = vsj[u - 1]
-                        vsq[u] = vsq[u - 1]
-                        u -= 1
-                    vsj[u] = key_j
-                    vsq[u] = key_q
-                s = k + 1
+            vsj[k] = idx[vsq[k]]
         # work[:, 0] = 1 for the triangles with a vertex in the inner layer
         for k in range(nt):
             work[k, 0] = inner[simp[k, 0]] or inner[simp[k, 1]] or inner[simp[k, 2]]
