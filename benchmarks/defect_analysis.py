@@ -15,7 +15,7 @@
 3. ``cg.build.relax`` with numpy FIRE and with ``ase.optimize.FIRE`` (400 discs).
 
 Writes defect_analysis.json into ``--out`` (default ./benchmarks_out; the committed
-numbers are in benchmarks/results/).  ~8 min on one core:
+numbers are in benchmarks/results/).  ~5 min on one core (the healing part 4 min):
 
     nice -n 10 python benchmarks/defect_analysis.py --out benchmarks/results
 """

@@ -383,11 +383,14 @@ class Neighbors:
     The first frame is triangulated (scipy's qhull over the discs and a layer of their
     periodic images); each later frame re-uses that triangulation if it is still the
     Delaunay triangulation at the new positions (every triangle keeps its orientation and
-    every edge passes the in-circle test, vectorised: about 1.5 ms for 4,000 discs),
-    repairs it by Lawson edge flips where a few edges fail, and triangulates again only
-    if a triangle folded over or the repair does not converge.  The result is the same as
-    a fresh triangulation (tested), only cheaper.  ``reused`` is True when the topology
-    did not change; ``n_built``, ``n_reused``, ``n_repaired`` count the frames.
+    every edge passes the in-circle test, only those whose points moved further than a
+    safe distance being re-tested), repairs it by Lawson edge flips where a few edges
+    fail, and triangulates again only if a triangle folded over or the repair does not
+    converge; the loops run in a compiled kernel (with Defects: about 0.8 ms for 4,000
+    discs when the triangulation is re-used, 2 ms when edges flip; docs/performance.md).
+    The result is the same as a fresh triangulation (tested), only cheaper.  ``reused``
+    is True when the topology did not change; ``n_built``, ``n_reused``, ``n_repaired``
+    count the frames.
 
     Parameters
     ----------
