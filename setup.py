@@ -41,12 +41,13 @@ if omp:
     lflags.append("-fopenmp")
 print(f"chiralgran: building with OpenMP = {omp}", file=sys.stderr)
 
-#: the compiled core, one extension per concern (docs/architecture.md)
-MODULES = ("_cell", "_nlist", "_forces", "_integrate", "_engine")
+#: the compiled core, one extension per concern (docs/architecture.md), and the compiled
+#: kernels of the analysis (paths below chiralgran/)
+MODULES = ("_cell", "_nlist", "_forces", "_integrate", "_engine", "analysis/_d2min")
 
 extensions = [
     Extension(
-        f"chiralgran.{name}",
+        f"chiralgran.{name.replace('/', '.')}",
         [f"chiralgran/{name}.pyx"],
         include_dirs=[np.get_include()],
         extra_compile_args=cflags,

@@ -182,6 +182,96 @@ def test_d2min_series_lags_and_guards(glass):
         D2minSeries(rcut=3.6, lag=0)
 
 
+def _on_both_paths(monkeypatch, compute):
+    """``compute()`` on the numpy reference path and on the compiled kernels; checks that
+    the compiled run really called the kernels and the reference run did not."""
+    from chiralgran.analysis import _d2min, deformation
+
+    calls = []
+
+    class Spy:
+        def __getattr__(self, name):
+            calls.append(name)
+            return getattr(_d2min, name)
+
+    monkeypatch.setattr(deformation, "_d2min", Spy())
+    out = []
+    for compiled in (False, True):
+        monkeypatch.setattr(deformation, "_COMPILED", compiled)
+        del calls[:]
+        out.append(compute())
+        assert ({"neighbours", "separations", "d2min_from"} <= set(calls)) == compiled
+    return out
+
+
+def _scrambled(atoms, rng, sigma):
+    """A copy with Gaussian displacements ``sigma`` and every disc shifted by a random
+    cell vector (-2..2 per axis), so that most pair separations need the minimum image."""
+    b = atoms.copy()
+    k = rng.integers(-2, 3, (len(b), 2))
+    b.positions = b.positions + np.pad(rng.normal(0, sigma, (len(b), 2))
+                                       + k @ b.cell.array[:2, :2], ((0, 0), (0, 1)))
+    return b
+
+
+def _assert_same(ref, new):
+    """Compiled ``new`` against numpy ``ref``: 1e-12 relative (NaN where ref is NaN).  The
+    floor, 1e-12 of the median, is for discs whose fit is exact (two neighbours: D2min is
+    0 up to round-off, ~1e-30, on both paths)."""
+    ref, new = np.asarray(ref), np.asarray(new)
+    assert np.array_equal(np.isnan(ref), np.isnan(new))
+    ok = ~np.isnan(ref)
+    floor = np.median(np.abs(ref[ok]))
+    assert floor > 1e-6
+    assert np.all(np.abs(new[ok] - ref[ok]) <= 1e-12 * np.maximum(np.abs(ref[ok]), floor))
+
+
+@pytest.mark.parametrize("case", ["random displacement", "Lees-Edwards tilted"])
+def test_d2min_compiled_kernels_agree_with_numpy_reference(glass, monkeypatch, case):
+    """The compiled kernels (_d2min.pyx) give the numpy path's D2min and J to 1e-12
+    relative: a random displacement in the rectangular cell, and a Lees-Edwards packing
+    (reference tilted by 0.3, current by 0.45 plus noise: the general minimum image of
+    both cells, with D2min of the non-affine part only)."""
+    rng = np.random.default_rng(11)
+    if case == "random displacement":
+        ref, cur = glass, _scrambled(glass, rng, 0.05)
+    else:
+        ref = _scrambled(_deform(glass, [[1.0, 0.3], [0.0, 1.0]]), rng, 0.0)
+        cur = _scrambled(_deform(glass, [[1.0, 0.45], [0.0, 1.0]]), rng, 0.05)
+        assert abs(cur.cell.array[1, 0]) > 10            # a tilted cell
+    (D0, J0), (D1, J1) = _on_both_paths(
+        monkeypatch, lambda: d2min(ref, cur, rcut=3.6, return_gradient=True))
+    assert np.all(D0 > 1e-5)                            # non-affine: D2min well above 0
+    _assert_same(D0, D1)
+    assert np.allclose(J1, J0, rtol=0, atol=1e-12)
+    # normalised, and a sparse cutoff that leaves discs without enough neighbours (NaN)
+    for kw in ({"normalize": True}, {"rcut": 2.5}):
+        a, b = _on_both_paths(monkeypatch, lambda: d2min(ref, cur, **({"rcut": 3.6} | kw)))
+        _assert_same(a, b)
+    assert np.any(np.isnan(a))
+
+
+def test_d2min_series_compiled_agrees_with_numpy_reference(glass, monkeypatch):
+    """D2minSeries on a sheared, displaced sequence (tilts 0 .. 0.4, steps that move discs
+    beyond the skin so the list is rebuilt): the same per-disc series and rebuilds on both
+    paths, and the same as d2min of each pair of frames."""
+    rng = np.random.default_rng(12)
+    frames = [_scrambled(_deform(glass, [[1.0, 0.1 * k], [0.0, 1.0]]), rng, 0.02 + 0.1 * k)
+              for k in range(5)]
+
+    def series():
+        s = D2minSeries(rcut=3.6, lag=2, skin=0.5)
+        for f in frames:
+            s.append(f)
+        return s.compute()
+
+    a, b = _on_both_paths(monkeypatch, series)
+    assert a.rebuilds == b.rebuilds > 1
+    _assert_same(a.particle_d2min, b.particle_d2min)
+    _assert_same(a.mean, b.mean)
+    _assert_same(d2min(frames[2], frames[4], 3.6), b.particle_d2min[2])
+
+
 # ------------------------------------------------------------------ force chains
 def test_angle_helpers():
     assert np.allclose(bond_angles(np.array([[1, 0], [0, 1], [-1, -1], [1, -1]])),

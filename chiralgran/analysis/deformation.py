@@ -16,12 +16,22 @@ the cell) and measures the plastic, non-affine rearrangements (paper Fig. 4d).
 once per drive period, at the same drive phase) and gives D2min between snapshots a fixed
 lag apart; it keeps only the last ``lag`` snapshots and reuses a neighbour list with a
 skin, so that attaching it every period costs little next to the simulation.
+
+The per-pair work (minimum images, the distance cut, the fits and the residuals) runs in
+the compiled kernels of ``_d2min.pyx``; the numpy functions of this module are the
+reference they are tested against (``_COMPILED = False`` selects them).
 """
 from __future__ import annotations
 
 import numpy as np
 
+from . import _d2min
+
 __all__ = ["D2minSeries", "d2min"]
+
+#: use the compiled kernels; False: the numpy reference path (the same results to
+#: round-off, tests/test_amorphous.py)
+_COMPILED = True
 
 
 def _frame(atoms):
@@ -52,6 +62,34 @@ def _min_image(d, cell):
     return f @ H.T
 
 
+def _geometry(cell):
+    """(H, H^-1, rectangular, pbc_x, pbc_y) of ``cell`` for the compiled kernels."""
+    H = np.ascontiguousarray(cell.matrix, dtype=float)
+    rect = _rectangular(H)
+    return H, (H if rect else np.linalg.inv(H)), rect, cell.pbc[0], cell.pbc[1]
+
+
+def _index(i):
+    return np.ascontiguousarray(i, dtype=np.int64)
+
+
+def _separations(pos, i, j, cell):
+    """Minimum-image r_j - r_i (M, 2) of the pairs (i, j)."""
+    if _COMPILED:
+        return _d2min.separations(np.ascontiguousarray(pos, dtype=float), _index(i),
+                                  _index(j), *_geometry(cell))
+    return _min_image(pos[j] - pos[i], cell)
+
+
+def _max_move2(pos, ref, cell):
+    """Largest squared minimum-image displacement of ``pos`` from ``ref``."""
+    if _COMPILED:
+        return _d2min.max_move2(np.ascontiguousarray(pos, dtype=float),
+                                np.ascontiguousarray(ref, dtype=float), *_geometry(cell))
+    moved = _min_image(pos - ref, cell)
+    return (moved[:, 0] ** 2 + moved[:, 1] ** 2).max()
+
+
 def _candidate_pairs(pos, cell, reach):
     """Undirected pairs (i, j), i != j, closer than ``reach`` (minimum image)."""
     from scipy.spatial import cKDTree
@@ -63,7 +101,7 @@ def _candidate_pairs(pos, cell, reach):
         w = np.mod(pos, box)
         w[w >= box] = 0.0
         pr = cKDTree(w, boxsize=box).query_pairs(reach, output_type="ndarray")
-        return pr[:, 0], pr[:, 1]
+        return _index(pr[:, 0]), _index(pr[:, 1])
     base = cell.wrap(pos)
     shifts = [(sx, sy) for sx in ((-1, 0, 1) if cell.pbc[0] else (0,))
               for sy in ((-1, 0, 1) if cell.pbc[1] else (0,))]
@@ -72,12 +110,15 @@ def _candidate_pairs(pos, cell, reach):
     sd = cKDTree(base).sparse_distance_matrix(cKDTree(ext), reach, output_type="ndarray")
     i, j = sd["i"].astype(int), owner[sd["j"].astype(int)]
     keep = i < j
-    return i[keep], j[keep]
+    return _index(i[keep]), _index(j[keep])
 
 
 def _neighbours(pos, cell, rcut, candidates=None):
     """Undirected pairs (i, j) closer than rcut and their separations r_j - r_i (M, 2)."""
     i, j = _candidate_pairs(pos, cell, rcut) if candidates is None else candidates
+    if _COMPILED:
+        return _d2min.neighbours(np.ascontiguousarray(pos, dtype=float), _index(i),
+                                 _index(j), *_geometry(cell), float(rcut))
     d = _min_image(pos[j] - pos[i], cell)
     keep = d[:, 0] ** 2 + d[:, 1] ** 2 < rcut * rcut
     return i[keep], j[keep], d[keep]
@@ -89,11 +130,17 @@ def _check_pair(reference, current):
                          f"!= {len(current)} atoms")
 
 
-def _d2min_from(n, i, j, d0, d1, normalize):
-    """D2min (N,) and J (N, 2, 2) from undirected pairs (i, j) with separations d0 -> d1.
+def _d2min_from(n, i, j, d0, d1, normalize, gradient=True):
+    """D2min (N,) and J (N, 2, 2) from undirected pairs (i, j) with separations d0 -> d1
+    (J is None for ``gradient=False`` on the compiled path).
 
     Both discs of a pair see the same products d1 d0^T and d0 d0^T (both vectors change
     sign), so every sum is a bincount over i plus one over j."""
+    if _COMPILED:
+        return _d2min.d2min_from(n, _index(i), _index(j), np.ascontiguousarray(d0, float),
+                                 np.ascontiguousarray(d1, float), bool(normalize),
+                                 bool(gradient))
+
     def acc(w):
         return np.bincount(i, weights=w, minlength=n) + np.bincount(j, weights=w, minlength=n)
 
@@ -153,8 +200,8 @@ def d2min(reference, current, rcut: float, normalize: bool = False,
     p0, c0 = _frame(reference)
     p1, c1 = _frame(current)
     i, j, d0 = _neighbours(p0, c0, rcut)
-    d1 = _min_image(p1[j] - p1[i], c1)
-    D, J = _d2min_from(len(p0), i, j, d0, d1, normalize)
+    d1 = _separations(p1, i, j, c1)
+    D, J = _d2min_from(len(p0), i, j, d0, d1, normalize, return_gradient)
     return (D, J) if return_gradient else D
 
 
@@ -215,8 +262,7 @@ class D2minSeries:
     def _pairs_of(self, pos, cell):
         if self._list is not None:
             _, p_build = self._list
-            moved = _min_image(pos - p_build, cell)
-            if (moved[:, 0] ** 2 + moved[:, 1] ** 2).max() > (0.5 * self.skin) ** 2:
+            if _max_move2(pos, p_build, cell) > (0.5 * self.skin) ** 2:
                 self._list = None
         if self._list is None:
             self._list = (_candidate_pairs(pos, cell, self.rcut + self.skin), pos.copy())
@@ -234,8 +280,8 @@ class D2minSeries:
         t = float(len(self._times) if time is None else time)
         if len(self._ref) == self.lag:
             _, _, (i, j, d0) = self._ref.pop(0)
-            d1 = _min_image(pos[j] - pos[i], cell)
-            D = _d2min_from(self._n, i, j, d0, d1, self.normalize)[0]
+            d1 = _separations(pos, i, j, cell)
+            D = _d2min_from(self._n, i, j, d0, d1, self.normalize, False)[0]
             self._mean.append(float(np.nanmean(D)))
             self._last = D
             self._pair_times.append(self._times[len(self._pair_times)])
