@@ -127,6 +127,28 @@ class Contacts(NamedTuple):
     image: np.ndarray
 
 
+#: the image vector k = (kx, ky) of the image index 0..8 = 3 (kx + 1) + (ky + 1)
+_IMAGES = np.array([[m // 3 - 1, m % 3 - 1] for m in range(9)], float)
+
+
+def _closed_pairs(pos, radius, H, i, j, image):
+    """The closed pairs of a pair list: (rij (M, 2) = r_i - r_j - H k, |rij| (M,), their
+    indices in the list (M,)), the pairs with |rij| < R_i + R_j.
+
+    The image shift of every pair is looked up in the table of the nine shifts H k, which
+    equals the per-pair k @ H.T bit for bit (k_a in {-1, 0, 1}: each entry is the sum of
+    two exact products, one rounding in any order).  ``take`` gathers the same values as
+    fancy indexing, at a fraction of its cost for (M, 2) rows."""
+    i, j = i.astype(np.intp), j.astype(np.intp)
+    rij = pos.take(i, axis=0)
+    rij -= pos.take(j, axis=0)
+    rij -= (_IMAGES @ H.T).take(image, axis=0)
+    x, y = rij[:, 0], rij[:, 1]
+    d = np.sqrt(x * x + y * y)                          # = np.linalg.norm(rij, axis=1)
+    on = np.flatnonzero(d < radius.take(i) + radius.take(j))
+    return rij.take(on, axis=0), d.take(on), on
+
+
 class DrivenDynamics(MolecularDynamics):
     """Velocity-Verlet dynamics of chiral-friction discs under a drive.
 
@@ -504,21 +526,16 @@ class DrivenDynamics(MolecularDynamics):
                                  "before the steps whose forces you want")
         else:
             raise ValueError(f"source must be 'evaluate' or 'step', got {source!r}")
-        H = eng.cell()[0]
-        r = eng.masses()[0]
-        pos = eng.particles()["pos"]
-        ki = kk.astype(np.int64)
-        k = np.stack([ki // 3 - 1, ki % 3 - 1], axis=1).astype(float)
-        rij = pos[ii] - pos[jj] - k @ H.T
-        d = np.linalg.norm(rij, axis=1)
-        on = d < r[ii] + r[jj]
-        rij, d = rij[on], d[on]
-        nvec = rij / d[:, None]
-        tvec = np.column_stack([-nvec[:, 1], nvec[:, 0]])
-        fn, ft = fn[on], ft[on]
-        return Contacts(i=ii[on].astype(int), j=jj[on].astype(int), rij=rij, fn=fn, ft=ft,
-                        force=fn[:, None] * nvec + ft[:, None] * tvec, s=ss[on],
-                        state=st[on].astype(int), image=kk[on].astype(int))
+        rij, d, on = _closed_pairs(eng.particles()["pos"], eng.masses()[0], eng.cell()[0],
+                                   ii, jj, kk)
+        fn, ft = fn.take(on), ft.take(on)
+        nx, ny = rij[:, 0] / d, rij[:, 1] / d
+        force = np.empty_like(rij)                      # fn n + ft t, t = z x n = (-ny, nx)
+        force[:, 0] = fn * nx - ft * ny
+        force[:, 1] = fn * ny + ft * nx
+        return Contacts(i=ii.take(on).astype(int), j=jj.take(on).astype(int), rij=rij, fn=fn,
+                        ft=ft, force=force, s=ss.take(on), state=st.take(on).astype(int),
+                        image=kk.take(on).astype(int))
 
     def pair_history(self):
         """The Verlet list with its tangential history, as copies: (i, j, image, s, state,

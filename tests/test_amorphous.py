@@ -288,6 +288,63 @@ def test_angle_helpers():
     assert predicted_deflection(C) == pytest.approx(-0.5 * np.arctan(0.4))
 
 
+def _contacts_reference(atoms, history, fn, ft):
+    """The closed contacts of a pair list, computed as ``DrivenDynamics.contacts`` did
+    before it gathered with ``take`` and a table of image shifts: per-pair image vectors
+    k @ H.T, np.linalg.norm, boolean masks, n and t = z x n stacked."""
+    ii, jj, kk, ss, st = history[:5]
+    H = atoms.cell.array[:2, :2].T
+    pos, r = atoms.positions[:, :2], atoms.arrays["radii"]
+    ki = kk.astype(np.int64)
+    k = np.stack([ki // 3 - 1, ki % 3 - 1], axis=1).astype(float)
+    rij = pos[ii] - pos[jj] - k @ H.T
+    d = np.linalg.norm(rij, axis=1)
+    on = d < r[ii] + r[jj]
+    rij, d = rij[on], d[on]
+    nvec = rij / d[:, None]
+    tvec = np.column_stack([-nvec[:, 1], nvec[:, 0]])
+    fn, ft = fn[on], ft[on]
+    return dict(i=ii[on].astype(int), j=jj[on].astype(int), rij=rij, fn=fn, ft=ft,
+                force=fn[:, None] * nvec + ft[:, None] * tvec, s=ss[on],
+                state=st[on].astype(int), image=kk[on].astype(int))
+
+
+def test_contacts_are_bit_identical_to_the_reference_under_steady_shear():
+    """dyn.contacts() of a sheared chiral glass (Lees-Edwards box with flips, contacts
+    across the boundary) against the per-pair reference from the public pair list:
+    every array the same bit for bit, with the same dtype; source="step" all fields,
+    source="evaluate" all but its own forces (fn, ft from evaluate; the force vector is
+    still checked).  ForceChains of consecutive snapshots: the fabric of each."""
+    atoms = cg.build.bidisperse_packing(200, 0.85, seed=3)
+    atoms.calc = cg.ChiralGranular(eps=0.6)
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(0.1))
+    dyn.record_contacts(True)
+    fc = ForceChains()
+    tilts = []
+    for steps in (370, 610):
+        dyn.run(steps)
+        tilts.append(atoms.cell.array[1, 0])
+        hist = dyn.pair_history()
+        for source in ("step", "evaluate"):
+            c = dyn.contacts(source)
+            ref = _contacts_reference(atoms, hist, hist[5], hist[6])   # last step's forces
+            for name in c._fields:
+                if source == "evaluate" and name in ("fn", "ft", "force"):
+                    continue
+                got, want = getattr(c, name), ref[name]
+                assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), name
+            if source == "evaluate":
+                n = c.rij / np.linalg.norm(c.rij, axis=1)[:, None]
+                t = np.column_stack([-n[:, 1], n[:, 0]])
+                want = c.fn[:, None] * n + c.ft[:, None] * t
+                assert c.force.tobytes() == want.tobytes()
+        assert np.any(c.image != 4) and np.all(c.i < c.j) and np.any(c.fn > 0)
+        f = fc.compute(c).fabric                        # cached per snapshot, not across
+        strong = c.fn > c.fn[c.fn > 0].mean()
+        assert f.tobytes() == cg.analysis.fabric_tensor(c.rij[strong]).tobytes()
+    assert tilts[0] > 1.0 > tilts[1]         # sheared, and the box flipped in between
+
+
 @pytest.mark.parametrize("theta", [0.0, np.pi / 4, 1.0, 2.2])
 def test_force_chains_of_uniaxially_compressed_frictionless_packing_follow_the_axis(glass,
                                                                                     theta):

@@ -57,8 +57,8 @@ def strong_contacts(fn, threshold=None):
 def fabric_tensor(rij, weights=None):
     """Fabric tensor sum_c w_c n_c n_c^T / sum_c w_c of the unit normals of ``rij``,
     shape (2, 2)."""
-    r = np.asarray(rij, float)
-    n = r / np.linalg.norm(r, axis=1)[:, None]
+    r = np.asarray(rij, float).reshape(-1, 2)
+    n = r / np.sqrt(r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1])[:, None]    # = norm(r, axis=1)
     w = np.ones(len(r)) if weights is None else np.asarray(weights, float)
     if len(r) == 0 or w.sum() == 0:
         return np.full((2, 2), np.nan)
@@ -142,6 +142,10 @@ class ForceChains:
         fn = np.asarray(contacts.fn, float)
         self._mask = strong_contacts(fn, self.threshold)
         self._rij, self._fn = rij, fn
+        # rij of the strong contacts (take: the rows of rij[mask], without the cost of a
+        # boolean row index) and their fabric, computed once on first use
+        self._strong_rij = rij.take(np.flatnonzero(self._mask), axis=0)
+        self._fabric = None
         return self
 
     def _need(self):
@@ -158,7 +162,7 @@ class ForceChains:
     def angles(self):
         """Axial angles of the force-chain contacts in [0, pi) (rad)."""
         self._need()
-        return bond_angles(self._rij[self._mask])
+        return bond_angles(self._strong_rij)
 
     @property
     def deflections(self):
@@ -169,7 +173,9 @@ class ForceChains:
     def fabric(self):
         """Fabric tensor of the force-chain contacts (2, 2)."""
         self._need()
-        return fabric_tensor(self._rij[self._mask])
+        if self._fabric is None:
+            self._fabric = fabric_tensor(self._strong_rij)
+        return self._fabric.copy()
 
     @property
     def anisotropy(self):
