@@ -34,10 +34,32 @@ __all__ = ["D2minSeries", "d2min"]
 _COMPILED = True
 
 
+class _Box:
+    """The cell of one frame: ``matrix`` H (2, 2, columns = cell vectors), ``pbc`` and the
+    ``geometry`` tuple of the compiled kernels, set up once per frame (lighter than a
+    :class:`~chiralgran.cell.Cell`, which is made only where wrapping needs it)."""
+
+    __slots__ = ("matrix", "pbc", "geometry")
+
+    def __init__(self, atoms):
+        H = np.array(np.asarray(atoms.cell)[:2, :2].T, dtype=float, order="C")
+        det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
+        if not (np.isfinite(det) and det > 0):
+            raise ValueError(f"cell matrix must have positive determinant (right-handed, "
+                             f"non-degenerate), got det = {det:.4g} for H = {H.tolist()}")
+        self.matrix = H
+        self.pbc = (bool(atoms.pbc[0]), bool(atoms.pbc[1]))
+        rect = _rectangular(H)
+        self.geometry = (H, H if rect else np.linalg.inv(H), rect) + self.pbc
+
+    def cell(self):
+        from ..cell import Cell
+        return Cell(self.matrix, self.pbc)
+
+
 def _frame(atoms):
-    """(positions (N, 2), Cell) of ``atoms``."""
-    from ..cell import Cell
-    return np.asarray(atoms.positions[:, :2], float), Cell.from_atoms(atoms)
+    """(positions (N, 2), _Box) of ``atoms``."""
+    return np.asarray(atoms.positions[:, :2], float), _Box(atoms)
 
 
 def _rectangular(H):
@@ -63,10 +85,8 @@ def _min_image(d, cell):
 
 
 def _geometry(cell):
-    """(H, H^-1, rectangular, pbc_x, pbc_y) of ``cell`` for the compiled kernels."""
-    H = np.ascontiguousarray(cell.matrix, dtype=float)
-    rect = _rectangular(H)
-    return H, (H if rect else np.linalg.inv(H)), rect, cell.pbc[0], cell.pbc[1]
+    """(H, H^-1, rectangular, pbc_x, pbc_y) of a _Box for the compiled kernels."""
+    return cell.geometry
 
 
 def _index(i):
@@ -102,6 +122,7 @@ def _candidate_pairs(pos, cell, reach):
         w[w >= box] = 0.0
         pr = cKDTree(w, boxsize=box).query_pairs(reach, output_type="ndarray")
         return _index(pr[:, 0]), _index(pr[:, 1])
+    cell = cell.cell()
     base = cell.wrap(pos)
     shifts = [(sx, sy) for sx in ((-1, 0, 1) if cell.pbc[0] else (0,))
               for sy in ((-1, 0, 1) if cell.pbc[1] else (0,))]
