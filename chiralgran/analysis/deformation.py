@@ -171,15 +171,15 @@ def _d2min_from(n, i, j, d0, d1, normalize, gradient=True):
     nb = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
     det = yxx * yyy - yxy ** 2
     ok = (nb >= 2) & (det > 1e-12 * (yxx + yyy) ** 2)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # NaN where not ok
         a, b, c = yyy / det, -yxy / det, yxx / det                  # Y^-1 = [[a, b], [b, c]]
-    J00, J01 = X00 * a + X01 * b, X00 * b + X01 * c
-    J10, J11 = X10 * a + X11 * b, X10 * b + X11 * c
-    D = np.zeros(n)
-    for k in (i, j):                # residual d1 - J_k d0 (the sign is the same for both)
-        rx = y0 - J00[k] * x0 - J01[k] * x1
-        ry = y1 - J10[k] * x0 - J11[k] * x1
-        D += np.bincount(k, weights=rx * rx + ry * ry, minlength=n)
+        J00, J01 = X00 * a + X01 * b, X00 * b + X01 * c
+        J10, J11 = X10 * a + X11 * b, X10 * b + X11 * c
+        D = np.zeros(n)
+        for k in (i, j):            # residual d1 - J_k d0 (the sign is the same for both)
+            rx = y0 - J00[k] * x0 - J01[k] * x1
+            ry = y1 - J10[k] * x0 - J11[k] * x1
+            D += np.bincount(k, weights=rx * rx + ry * ry, minlength=n)
     J = np.stack([np.stack([J00, J01], -1), np.stack([J10, J11], -1)], -2)
     J[~ok] = np.nan
     D[~ok] = np.nan
