@@ -265,20 +265,33 @@ def test_validate_plastic_rearrangements_need_a_large_enough_drive():
 
 @pytest.mark.validate
 def test_validate_frictionless_steady_shear_chains_along_the_compression_axis():
-    """A frictionless glass in steady simple shear u_x = gamma y (cg.SteadyShear): the
-    strong-contact fabric, averaged over the flow, points along the compression axis
-    135 deg within 5 deg, and a mirrored shear rate mirrors it to 45 deg."""
+    """Frictionless glasses (500 discs, 4 packings) in steady simple shear u_x = gamma y
+    (cg.SteadyShear, strain 0.09 of transient, then 0.3 sampled every 0.003): the
+    strong-contact fabric, averaged over the flow, points along the compression axis (135
+    deg; 45 deg for the mirrored rate). One packing scatters by up to 4 deg (8 deg over a
+    strain of 0.06), so the test takes the mean over packings of the part that is even
+    under the mirror (d(+) - d(-)) / 2, which must be below 3 deg (measured -0.5), and of
+    the odd part (d(+) + d(-)) / 2, which a frictionless packing cannot have: below 3 deg
+    (measured -1.3, the sampling error of 4 packings)."""
+    from chiralgran.analysis import principal_angle
+
+    dev = {}
     for rate, axis in ((3e-4, 0.75 * np.pi), (-3e-4, 0.25 * np.pi)):
-        atoms = cg.build.bidisperse_packing(500, 0.85, seed=2)
-        atoms.calc = cg.ChiralGranular(mu=0.0)
-        dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(rate))
         assert compression_axis(rate * np.array([[0, 1.0], [0, 0]])) == pytest.approx(axis)
-        dyn.run(20000)                                              # strain 0.06
-        fab = []
-        fc = ForceChains(axis=axis)
-        for _ in range(80):
-            dyn.run(250)
-            fab.append(fc.compute(dyn.contacts()).fabric)
-        from chiralgran.analysis import principal_angle
-        ang = principal_angle(np.mean(fab, axis=0))
-        assert abs(np.degrees(axial_difference(ang, axis))) < 5.0
+        for seed in (1, 2, 3, 4):
+            atoms = cg.build.bidisperse_packing(500, 0.85, seed=seed)
+            atoms.calc = cg.ChiralGranular(mu=0.0)
+            dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(rate))
+            dyn.run(30000)
+            fc = ForceChains(axis=axis)
+            fab = []
+            for _ in range(100):
+                dyn.run(1000)
+                fab.append(fc.compute(dyn.contacts()).fabric)
+            ang = principal_angle(np.mean(fab, axis=0))
+            dev[rate, seed] = np.degrees(axial_difference(ang, axis))
+    plus = np.array([dev[3e-4, s] for s in (1, 2, 3, 4)])
+    minus = np.array([dev[-3e-4, s] for s in (1, 2, 3, 4)])
+    assert np.all(np.abs(plus) < 10) and np.all(np.abs(minus) < 10), dev
+    assert abs(np.mean(plus - minus) / 2) < 3.0, dev
+    assert abs(np.mean(plus + minus) / 2) < 3.0, dev
