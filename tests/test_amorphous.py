@@ -182,6 +182,96 @@ def test_d2min_series_lags_and_guards(glass):
         D2minSeries(rcut=3.6, lag=0)
 
 
+def _on_both_paths(monkeypatch, compute):
+    """``compute()`` on the numpy reference path and on the compiled kernels; checks that
+    the compiled run really called the kernels and the reference run did not."""
+    from chiralgran.analysis import _d2min, deformation
+
+    calls = []
+
+    class Spy:
+        def __getattr__(self, name):
+            calls.append(name)
+            return getattr(_d2min, name)
+
+    monkeypatch.setattr(deformation, "_d2min", Spy())
+    out = []
+    for compiled in (False, True):
+        monkeypatch.setattr(deformation, "_COMPILED", compiled)
+        del calls[:]
+        out.append(compute())
+        assert ({"neighbours", "separations", "d2min_from"} <= set(calls)) == compiled
+    return out
+
+
+def _scrambled(atoms, rng, sigma):
+    """A copy with Gaussian displacements ``sigma`` and every disc shifted by a random
+    cell vector (-2..2 per axis), so that most pair separations need the minimum image."""
+    b = atoms.copy()
+    k = rng.integers(-2, 3, (len(b), 2))
+    b.positions = b.positions + np.pad(rng.normal(0, sigma, (len(b), 2))
+                                       + k @ b.cell.array[:2, :2], ((0, 0), (0, 1)))
+    return b
+
+
+def _assert_same(ref, new):
+    """Compiled ``new`` against numpy ``ref``: 1e-12 relative (NaN where ref is NaN).  The
+    floor, 1e-12 of the median, is for discs whose fit is exact (two neighbours: D2min is
+    0 up to round-off, ~1e-30, on both paths)."""
+    ref, new = np.asarray(ref), np.asarray(new)
+    assert np.array_equal(np.isnan(ref), np.isnan(new))
+    ok = ~np.isnan(ref)
+    floor = np.median(np.abs(ref[ok]))
+    assert floor > 1e-6
+    assert np.all(np.abs(new[ok] - ref[ok]) <= 1e-12 * np.maximum(np.abs(ref[ok]), floor))
+
+
+@pytest.mark.parametrize("case", ["random displacement", "Lees-Edwards tilted"])
+def test_d2min_compiled_kernels_agree_with_numpy_reference(glass, monkeypatch, case):
+    """The compiled kernels (_d2min.pyx) give the numpy path's D2min and J to 1e-12
+    relative: a random displacement in the rectangular cell, and a Lees-Edwards packing
+    (reference tilted by 0.3, current by 0.45 plus noise: the general minimum image of
+    both cells, with D2min of the non-affine part only)."""
+    rng = np.random.default_rng(11)
+    if case == "random displacement":
+        ref, cur = glass, _scrambled(glass, rng, 0.05)
+    else:
+        ref = _scrambled(_deform(glass, [[1.0, 0.3], [0.0, 1.0]]), rng, 0.0)
+        cur = _scrambled(_deform(glass, [[1.0, 0.45], [0.0, 1.0]]), rng, 0.05)
+        assert abs(cur.cell.array[1, 0]) > 10            # a tilted cell
+    (D0, J0), (D1, J1) = _on_both_paths(
+        monkeypatch, lambda: d2min(ref, cur, rcut=3.6, return_gradient=True))
+    assert np.all(D0 > 1e-5)                            # non-affine: D2min well above 0
+    _assert_same(D0, D1)
+    assert np.allclose(J1, J0, rtol=0, atol=1e-12)
+    # normalised, and a sparse cutoff that leaves discs without enough neighbours (NaN)
+    for kw in ({"normalize": True}, {"rcut": 2.5}):
+        a, b = _on_both_paths(monkeypatch, lambda: d2min(ref, cur, **({"rcut": 3.6} | kw)))
+        _assert_same(a, b)
+    assert np.any(np.isnan(a))
+
+
+def test_d2min_series_compiled_agrees_with_numpy_reference(glass, monkeypatch):
+    """D2minSeries on a sheared, displaced sequence (tilts 0 .. 0.4, steps that move discs
+    beyond the skin so the list is rebuilt): the same per-disc series and rebuilds on both
+    paths, and the same as d2min of each pair of frames."""
+    rng = np.random.default_rng(12)
+    frames = [_scrambled(_deform(glass, [[1.0, 0.1 * k], [0.0, 1.0]]), rng, 0.02 + 0.1 * k)
+              for k in range(5)]
+
+    def series():
+        s = D2minSeries(rcut=3.6, lag=2, skin=0.5)
+        for f in frames:
+            s.append(f)
+        return s.compute()
+
+    a, b = _on_both_paths(monkeypatch, series)
+    assert a.rebuilds == b.rebuilds > 1
+    _assert_same(a.particle_d2min, b.particle_d2min)
+    _assert_same(a.mean, b.mean)
+    _assert_same(d2min(frames[2], frames[4], 3.6), b.particle_d2min[2])
+
+
 # ------------------------------------------------------------------ force chains
 def test_angle_helpers():
     assert np.allclose(bond_angles(np.array([[1, 0], [0, 1], [-1, -1], [1, -1]])),
@@ -196,6 +286,63 @@ def test_angle_helpers():
     C = np.diag([2.0, 0.0, 1.0, 1.0])
     C[2, 3], C[3, 2] = 0.4, -0.4
     assert predicted_deflection(C) == pytest.approx(-0.5 * np.arctan(0.4))
+
+
+def _contacts_reference(atoms, history, fn, ft):
+    """The closed contacts of a pair list, computed as ``DrivenDynamics.contacts`` did
+    before it gathered with ``take`` and a table of image shifts: per-pair image vectors
+    k @ H.T, np.linalg.norm, boolean masks, n and t = z x n stacked."""
+    ii, jj, kk, ss, st = history[:5]
+    H = atoms.cell.array[:2, :2].T
+    pos, r = atoms.positions[:, :2], atoms.arrays["radii"]
+    ki = kk.astype(np.int64)
+    k = np.stack([ki // 3 - 1, ki % 3 - 1], axis=1).astype(float)
+    rij = pos[ii] - pos[jj] - k @ H.T
+    d = np.linalg.norm(rij, axis=1)
+    on = d < r[ii] + r[jj]
+    rij, d = rij[on], d[on]
+    nvec = rij / d[:, None]
+    tvec = np.column_stack([-nvec[:, 1], nvec[:, 0]])
+    fn, ft = fn[on], ft[on]
+    return dict(i=ii[on].astype(int), j=jj[on].astype(int), rij=rij, fn=fn, ft=ft,
+                force=fn[:, None] * nvec + ft[:, None] * tvec, s=ss[on],
+                state=st[on].astype(int), image=kk[on].astype(int))
+
+
+def test_contacts_are_bit_identical_to_the_reference_under_steady_shear():
+    """dyn.contacts() of a sheared chiral glass (Lees-Edwards box with flips, contacts
+    across the boundary) against the per-pair reference from the public pair list:
+    every array the same bit for bit, with the same dtype; source="step" all fields,
+    source="evaluate" all but its own forces (fn, ft from evaluate; the force vector is
+    still checked).  ForceChains of consecutive snapshots: the fabric of each."""
+    atoms = cg.build.bidisperse_packing(200, 0.85, seed=3)
+    atoms.calc = cg.ChiralGranular(eps=0.6)
+    dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(0.1))
+    dyn.record_contacts(True)
+    fc = ForceChains()
+    tilts = []
+    for steps in (370, 610):
+        dyn.run(steps)
+        tilts.append(atoms.cell.array[1, 0])
+        hist = dyn.pair_history()
+        for source in ("step", "evaluate"):
+            c = dyn.contacts(source)
+            ref = _contacts_reference(atoms, hist, hist[5], hist[6])   # last step's forces
+            for name in c._fields:
+                if source == "evaluate" and name in ("fn", "ft", "force"):
+                    continue
+                got, want = getattr(c, name), ref[name]
+                assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), name
+            if source == "evaluate":
+                n = c.rij / np.linalg.norm(c.rij, axis=1)[:, None]
+                t = np.column_stack([-n[:, 1], n[:, 0]])
+                want = c.fn[:, None] * n + c.ft[:, None] * t
+                assert c.force.tobytes() == want.tobytes()
+        assert np.any(c.image != 4) and np.all(c.i < c.j) and np.any(c.fn > 0)
+        f = fc.compute(c).fabric                        # cached per snapshot, not across
+        strong = c.fn > c.fn[c.fn > 0].mean()
+        assert f.tobytes() == cg.analysis.fabric_tensor(c.rij[strong]).tobytes()
+    assert tilts[0] > 1.0 > tilts[1]         # sheared, and the box flipped in between
 
 
 @pytest.mark.parametrize("theta", [0.0, np.pi / 4, 1.0, 2.2])
@@ -265,20 +412,33 @@ def test_validate_plastic_rearrangements_need_a_large_enough_drive():
 
 @pytest.mark.validate
 def test_validate_frictionless_steady_shear_chains_along_the_compression_axis():
-    """A frictionless glass in steady simple shear u_x = gamma y (cg.SteadyShear): the
-    strong-contact fabric, averaged over the flow, points along the compression axis
-    135 deg within 5 deg, and a mirrored shear rate mirrors it to 45 deg."""
+    """Frictionless glasses (500 discs, 4 packings) in steady simple shear u_x = gamma y
+    (cg.SteadyShear, strain 0.09 of transient, then 0.3 sampled every 0.003): the
+    strong-contact fabric, averaged over the flow, points along the compression axis (135
+    deg; 45 deg for the mirrored rate). One packing scatters by up to 4 deg (8 deg over a
+    strain of 0.06), so the test takes the mean over packings of the part that is even
+    under the mirror (d(+) - d(-)) / 2, which must be below 3 deg (measured -0.5), and of
+    the odd part (d(+) + d(-)) / 2, which a frictionless packing cannot have: below 3 deg
+    (measured -1.3, the sampling error of 4 packings)."""
+    from chiralgran.analysis import principal_angle
+
+    dev = {}
     for rate, axis in ((3e-4, 0.75 * np.pi), (-3e-4, 0.25 * np.pi)):
-        atoms = cg.build.bidisperse_packing(500, 0.85, seed=2)
-        atoms.calc = cg.ChiralGranular(mu=0.0)
-        dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(rate))
         assert compression_axis(rate * np.array([[0, 1.0], [0, 0]])) == pytest.approx(axis)
-        dyn.run(20000)                                              # strain 0.06
-        fab = []
-        fc = ForceChains(axis=axis)
-        for _ in range(80):
-            dyn.run(250)
-            fab.append(fc.compute(dyn.contacts()).fabric)
-        from chiralgran.analysis import principal_angle
-        ang = principal_angle(np.mean(fab, axis=0))
-        assert abs(np.degrees(axial_difference(ang, axis))) < 5.0
+        for seed in (1, 2, 3, 4):
+            atoms = cg.build.bidisperse_packing(500, 0.85, seed=seed)
+            atoms.calc = cg.ChiralGranular(mu=0.0)
+            dyn = cg.DrivenDynamics(atoms, 0.01, drive=cg.SteadyShear(rate))
+            dyn.run(30000)
+            fc = ForceChains(axis=axis)
+            fab = []
+            for _ in range(100):
+                dyn.run(1000)
+                fab.append(fc.compute(dyn.contacts()).fabric)
+            ang = principal_angle(np.mean(fab, axis=0))
+            dev[rate, seed] = np.degrees(axial_difference(ang, axis))
+    plus = np.array([dev[3e-4, s] for s in (1, 2, 3, 4)])
+    minus = np.array([dev[-3e-4, s] for s in (1, 2, 3, 4)])
+    assert np.all(np.abs(plus) < 10) and np.all(np.abs(minus) < 10), dev
+    assert abs(np.mean(plus - minus) / 2) < 3.0, dev
+    assert abs(np.mean(plus + minus) / 2) < 3.0, dev

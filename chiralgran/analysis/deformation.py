@@ -16,18 +16,50 @@ the cell) and measures the plastic, non-affine rearrangements (paper Fig. 4d).
 once per drive period, at the same drive phase) and gives D2min between snapshots a fixed
 lag apart; it keeps only the last ``lag`` snapshots and reuses a neighbour list with a
 skin, so that attaching it every period costs little next to the simulation.
+
+The per-pair work (minimum images, the distance cut, the fits and the residuals) runs in
+the compiled kernels of ``_d2min.pyx``; the numpy functions of this module are the
+reference they are tested against (``_COMPILED = False`` selects them).
 """
 from __future__ import annotations
 
 import numpy as np
 
+from . import _d2min
+
 __all__ = ["D2minSeries", "d2min"]
+
+#: use the compiled kernels; False: the numpy reference path (the same results to
+#: round-off, tests/test_amorphous.py)
+_COMPILED = True
+
+
+class _Box:
+    """The cell of one frame: ``matrix`` H (2, 2, columns = cell vectors), ``pbc`` and the
+    ``geometry`` tuple of the compiled kernels, set up once per frame (lighter than a
+    :class:`~chiralgran.cell.Cell`, which is made only where wrapping needs it)."""
+
+    __slots__ = ("matrix", "pbc", "geometry")
+
+    def __init__(self, atoms):
+        H = np.array(np.asarray(atoms.cell)[:2, :2].T, dtype=float, order="C")
+        det = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
+        if not (np.isfinite(det) and det > 0):
+            raise ValueError(f"cell matrix must have positive determinant (right-handed, "
+                             f"non-degenerate), got det = {det:.4g} for H = {H.tolist()}")
+        self.matrix = H
+        self.pbc = (bool(atoms.pbc[0]), bool(atoms.pbc[1]))
+        rect = _rectangular(H)
+        self.geometry = (H, H if rect else np.linalg.inv(H), rect) + self.pbc
+
+    def cell(self):
+        from ..cell import Cell
+        return Cell(self.matrix, self.pbc)
 
 
 def _frame(atoms):
-    """(positions (N, 2), Cell) of ``atoms``."""
-    from ..cell import Cell
-    return np.asarray(atoms.positions[:, :2], float), Cell.from_atoms(atoms)
+    """(positions (N, 2), _Box) of ``atoms``."""
+    return np.asarray(atoms.positions[:, :2], float), _Box(atoms)
 
 
 def _rectangular(H):
@@ -52,6 +84,32 @@ def _min_image(d, cell):
     return f @ H.T
 
 
+def _geometry(cell):
+    """(H, H^-1, rectangular, pbc_x, pbc_y) of a _Box for the compiled kernels."""
+    return cell.geometry
+
+
+def _index(i):
+    return np.ascontiguousarray(i, dtype=np.int64)
+
+
+def _separations(pos, i, j, cell):
+    """Minimum-image r_j - r_i (M, 2) of the pairs (i, j)."""
+    if _COMPILED:
+        return _d2min.separations(np.ascontiguousarray(pos, dtype=float), _index(i),
+                                  _index(j), *_geometry(cell))
+    return _min_image(pos[j] - pos[i], cell)
+
+
+def _max_move2(pos, ref, cell):
+    """Largest squared minimum-image displacement of ``pos`` from ``ref``."""
+    if _COMPILED:
+        return _d2min.max_move2(np.ascontiguousarray(pos, dtype=float),
+                                np.ascontiguousarray(ref, dtype=float), *_geometry(cell))
+    moved = _min_image(pos - ref, cell)
+    return (moved[:, 0] ** 2 + moved[:, 1] ** 2).max()
+
+
 def _candidate_pairs(pos, cell, reach):
     """Undirected pairs (i, j), i != j, closer than ``reach`` (minimum image)."""
     from scipy.spatial import cKDTree
@@ -63,7 +121,8 @@ def _candidate_pairs(pos, cell, reach):
         w = np.mod(pos, box)
         w[w >= box] = 0.0
         pr = cKDTree(w, boxsize=box).query_pairs(reach, output_type="ndarray")
-        return pr[:, 0], pr[:, 1]
+        return _index(pr[:, 0]), _index(pr[:, 1])
+    cell = cell.cell()
     base = cell.wrap(pos)
     shifts = [(sx, sy) for sx in ((-1, 0, 1) if cell.pbc[0] else (0,))
               for sy in ((-1, 0, 1) if cell.pbc[1] else (0,))]
@@ -72,12 +131,15 @@ def _candidate_pairs(pos, cell, reach):
     sd = cKDTree(base).sparse_distance_matrix(cKDTree(ext), reach, output_type="ndarray")
     i, j = sd["i"].astype(int), owner[sd["j"].astype(int)]
     keep = i < j
-    return i[keep], j[keep]
+    return _index(i[keep]), _index(j[keep])
 
 
 def _neighbours(pos, cell, rcut, candidates=None):
     """Undirected pairs (i, j) closer than rcut and their separations r_j - r_i (M, 2)."""
     i, j = _candidate_pairs(pos, cell, rcut) if candidates is None else candidates
+    if _COMPILED:
+        return _d2min.neighbours(np.ascontiguousarray(pos, dtype=float), _index(i),
+                                 _index(j), *_geometry(cell), float(rcut))
     d = _min_image(pos[j] - pos[i], cell)
     keep = d[:, 0] ** 2 + d[:, 1] ** 2 < rcut * rcut
     return i[keep], j[keep], d[keep]
@@ -89,11 +151,17 @@ def _check_pair(reference, current):
                          f"!= {len(current)} atoms")
 
 
-def _d2min_from(n, i, j, d0, d1, normalize):
-    """D2min (N,) and J (N, 2, 2) from undirected pairs (i, j) with separations d0 -> d1.
+def _d2min_from(n, i, j, d0, d1, normalize, gradient=True):
+    """D2min (N,) and J (N, 2, 2) from undirected pairs (i, j) with separations d0 -> d1
+    (J is None for ``gradient=False`` on the compiled path).
 
     Both discs of a pair see the same products d1 d0^T and d0 d0^T (both vectors change
     sign), so every sum is a bincount over i plus one over j."""
+    if _COMPILED:
+        return _d2min.d2min_from(n, _index(i), _index(j), np.ascontiguousarray(d0, float),
+                                 np.ascontiguousarray(d1, float), bool(normalize),
+                                 bool(gradient))
+
     def acc(w):
         return np.bincount(i, weights=w, minlength=n) + np.bincount(j, weights=w, minlength=n)
 
@@ -103,15 +171,15 @@ def _d2min_from(n, i, j, d0, d1, normalize):
     nb = np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
     det = yxx * yyy - yxy ** 2
     ok = (nb >= 2) & (det > 1e-12 * (yxx + yyy) ** 2)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # NaN where not ok
         a, b, c = yyy / det, -yxy / det, yxx / det                  # Y^-1 = [[a, b], [b, c]]
-    J00, J01 = X00 * a + X01 * b, X00 * b + X01 * c
-    J10, J11 = X10 * a + X11 * b, X10 * b + X11 * c
-    D = np.zeros(n)
-    for k in (i, j):                # residual d1 - J_k d0 (the sign is the same for both)
-        rx = y0 - J00[k] * x0 - J01[k] * x1
-        ry = y1 - J10[k] * x0 - J11[k] * x1
-        D += np.bincount(k, weights=rx * rx + ry * ry, minlength=n)
+        J00, J01 = X00 * a + X01 * b, X00 * b + X01 * c
+        J10, J11 = X10 * a + X11 * b, X10 * b + X11 * c
+        D = np.zeros(n)
+        for k in (i, j):            # residual d1 - J_k d0 (the sign is the same for both)
+            rx = y0 - J00[k] * x0 - J01[k] * x1
+            ry = y1 - J10[k] * x0 - J11[k] * x1
+            D += np.bincount(k, weights=rx * rx + ry * ry, minlength=n)
     J = np.stack([np.stack([J00, J01], -1), np.stack([J10, J11], -1)], -2)
     J[~ok] = np.nan
     D[~ok] = np.nan
@@ -153,8 +221,8 @@ def d2min(reference, current, rcut: float, normalize: bool = False,
     p0, c0 = _frame(reference)
     p1, c1 = _frame(current)
     i, j, d0 = _neighbours(p0, c0, rcut)
-    d1 = _min_image(p1[j] - p1[i], c1)
-    D, J = _d2min_from(len(p0), i, j, d0, d1, normalize)
+    d1 = _separations(p1, i, j, c1)
+    D, J = _d2min_from(len(p0), i, j, d0, d1, normalize, return_gradient)
     return (D, J) if return_gradient else D
 
 
@@ -215,8 +283,7 @@ class D2minSeries:
     def _pairs_of(self, pos, cell):
         if self._list is not None:
             _, p_build = self._list
-            moved = _min_image(pos - p_build, cell)
-            if (moved[:, 0] ** 2 + moved[:, 1] ** 2).max() > (0.5 * self.skin) ** 2:
+            if _max_move2(pos, p_build, cell) > (0.5 * self.skin) ** 2:
                 self._list = None
         if self._list is None:
             self._list = (_candidate_pairs(pos, cell, self.rcut + self.skin), pos.copy())
@@ -234,8 +301,8 @@ class D2minSeries:
         t = float(len(self._times) if time is None else time)
         if len(self._ref) == self.lag:
             _, _, (i, j, d0) = self._ref.pop(0)
-            d1 = _min_image(pos[j] - pos[i], cell)
-            D = _d2min_from(self._n, i, j, d0, d1, self.normalize)[0]
+            d1 = _separations(pos, i, j, cell)
+            D = _d2min_from(self._n, i, j, d0, d1, self.normalize, False)[0]
             self._mean.append(float(np.nanmean(D)))
             self._last = D
             self._pair_times.append(self._times[len(self._pair_times)])
