@@ -182,9 +182,13 @@ def test_d2min_series_lags_and_guards(glass):
         D2minSeries(rcut=3.6, lag=0)
 
 
-def _on_both_paths(monkeypatch, compute):
+_D2MIN_KERNELS = {"cell_pairs", "neighbours", "separations", "d2min_from"}
+_SERIES_KERNELS = {"cell_pairs", "neighbours", "listed_neighbours", "series_d2min"}
+
+
+def _on_both_paths(monkeypatch, compute, kernels=_D2MIN_KERNELS):
     """``compute()`` on the numpy reference path and on the compiled kernels; checks that
-    the compiled run really called the kernels and the reference run did not."""
+    the compiled run really called the ``kernels`` and the reference run called none."""
     from chiralgran.analysis import _d2min, deformation
 
     calls = []
@@ -200,7 +204,7 @@ def _on_both_paths(monkeypatch, compute):
         monkeypatch.setattr(deformation, "_COMPILED", compiled)
         del calls[:]
         out.append(compute())
-        assert ({"neighbours", "separations", "d2min_from"} <= set(calls)) == compiled
+        assert (kernels <= set(calls)) if compiled else not calls
     return out
 
 
@@ -265,11 +269,41 @@ def test_d2min_series_compiled_agrees_with_numpy_reference(glass, monkeypatch):
             s.append(f)
         return s.compute()
 
-    a, b = _on_both_paths(monkeypatch, series)
+    a, b = _on_both_paths(monkeypatch, series, _SERIES_KERNELS)
     assert a.rebuilds == b.rebuilds > 1
     _assert_same(a.particle_d2min, b.particle_d2min)
     _assert_same(a.mean, b.mean)
     _assert_same(d2min(frames[2], frames[4], 3.6), b.particle_d2min[2])
+
+
+@pytest.mark.parametrize("case", ["rectangular", "Lees-Edwards tilted", "open y axis",
+                                  "two cells across"])
+def test_d2min_cell_list_candidates_equal_the_kdtree_pairs(glass, monkeypatch, case):
+    """The compiled cell list (``_d2min.cell_pairs``) finds exactly the candidate pairs of
+    the cKDTree reference (as a set; the order differs): unwrapped positions in a
+    rectangular cell, a Lees-Edwards cell tilted by 0.45 (general minimum image), a cell
+    open along y (extent of the discs), and a reach so long that an axis has fewer than
+    3 cells (all discs along it tested)."""
+    from chiralgran.analysis import deformation
+
+    rng = np.random.default_rng(13)
+    atoms, reach = _scrambled(glass, rng, 0.05), 4.6
+    if case == "Lees-Edwards tilted":
+        atoms = _scrambled(_deform(glass, [[1.0, 0.45], [0.0, 1.0]]), rng, 0.05)
+    elif case == "open y axis":
+        atoms = glass.copy()
+        atoms.pbc = [True, False, False]
+    elif case == "two cells across":
+        reach = 0.45 * min(np.diag(glass.cell.array)[:2])
+    pos, box = deformation._frame(atoms)
+    found = []
+    for compiled in (False, True):
+        monkeypatch.setattr(deformation, "_COMPILED", compiled)
+        i, j = deformation._candidate_pairs(pos, box, reach)
+        found.append({(min(a, b), max(a, b)) for a, b in zip(i.tolist(), j.tolist())})
+        assert len(found[-1]) == len(i)                  # every pair once
+    assert len(found[0]) > 3 * len(glass)
+    assert found[1] == found[0]
 
 
 # ------------------------------------------------------------------ force chains

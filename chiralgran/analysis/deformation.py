@@ -111,7 +111,12 @@ def _max_move2(pos, ref, cell):
 
 
 def _candidate_pairs(pos, cell, reach):
-    """Undirected pairs (i, j), i != j, closer than ``reach`` (minimum image)."""
+    """Undirected pairs (i, j), i != j, closer than ``reach`` (minimum image): a cell list
+    in the compiled kernel, or scipy's cKDTree on the reference path (the same pairs in
+    another order)."""
+    if _COMPILED:
+        return _d2min.cell_pairs(np.ascontiguousarray(pos, dtype=float), *_geometry(cell),
+                                 float(reach))
     from scipy.spatial import cKDTree
     n = len(pos)
     H = cell.matrix
@@ -281,6 +286,16 @@ class D2minSeries:
         self._done = False
 
     def _pairs_of(self, pos, cell):
+        if _COMPILED:           # the move check and the distance cut in one kernel call
+            if self._list is not None:
+                (i, j), p_build = self._list
+                out = _d2min.listed_neighbours(pos, p_build, i, j, *_geometry(cell),
+                                               self.rcut, (0.5 * self.skin) ** 2)
+                if out is not None:
+                    return out
+            self._list = (_candidate_pairs(pos, cell, self.rcut + self.skin), pos)
+            self.rebuilds += 1
+            return _d2min.neighbours(pos, *self._list[0], *_geometry(cell), self.rcut)
         if self._list is not None:
             _, p_build = self._list
             if _max_move2(pos, p_build, cell) > (0.5 * self.skin) ** 2:
@@ -297,13 +312,18 @@ class D2minSeries:
             self._n = len(pos)
         elif len(pos) != self._n:
             raise ValueError("every snapshot must hold the same discs")
-        pos = pos.copy()
+        pos = np.array(pos, dtype=float, order="C")      # a copy, kept as the list's
         t = float(len(self._times) if time is None else time)
         if len(self._ref) == self.lag:
             _, _, (i, j, d0) = self._ref.pop(0)
-            d1 = _separations(pos, i, j, cell)
-            D = _d2min_from(self._n, i, j, d0, d1, self.normalize, False)[0]
-            self._mean.append(float(np.nanmean(D)))
+            if _COMPILED:       # separations, fits and the mean in one kernel call
+                D, mean = _d2min.series_d2min(self._n, pos, i, j, d0, *_geometry(cell),
+                                              self.normalize)
+            else:
+                d1 = _separations(pos, i, j, cell)
+                D = _d2min_from(self._n, i, j, d0, d1, self.normalize, False)[0]
+                mean = np.nanmean(D)
+            self._mean.append(float(mean))
             self._last = D
             self._pair_times.append(self._times[len(self._pair_times)])
             self._D.append(D if self.keep_particles else None)
