@@ -56,13 +56,27 @@ def strong_contacts(fn, threshold=None):
 
 def fabric_tensor(rij, weights=None):
     """Fabric tensor sum_c w_c n_c n_c^T / sum_c w_c of the unit normals of ``rij``,
-    shape (2, 2)."""
+    shape (2, 2).
+
+    n_a n_b = r_a r_b / |r|^2, summed as three dot products (cheaper than normalising
+    every bond and an einsum; the same tensor to round-off)."""
     r = np.asarray(rij, float).reshape(-1, 2)
-    n = r / np.sqrt(r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1])[:, None]    # = norm(r, axis=1)
-    w = np.ones(len(r)) if weights is None else np.asarray(weights, float)
-    if len(r) == 0 or w.sum() == 0:
+    if len(r) == 0:
         return np.full((2, 2), np.nan)
-    return np.einsum("m,ma,mb->ab", w, n, n) / w.sum()
+    x, y = r[:, 0], r[:, 1]
+    q = x * x + y * y
+    if weights is None:
+        total = float(len(r))
+        wq = np.divide(1.0, q)
+    else:
+        w = np.asarray(weights, float)
+        total = w.sum()
+        if total == 0:
+            return np.full((2, 2), np.nan)
+        wq = w / q
+    wx = wq * x
+    xx, xy, yy = wx @ x, wx @ y, (wq * y) @ y
+    return np.array([[xx, xy], [xy, yy]]) / total
 
 
 def principal_angle(tensor):
