@@ -183,7 +183,7 @@ def test_d2min_series_lags_and_guards(glass):
 
 
 _D2MIN_KERNELS = {"cell_pairs", "neighbours", "separations", "d2min_from"}
-_SERIES_KERNELS = {"cell_pairs", "neighbours", "listed_neighbours", "series_d2min"}
+_SERIES_KERNELS = {"cell_pairs", "max_move2", "series_d2min"}
 
 
 def _on_both_paths(monkeypatch, compute, kernels=_D2MIN_KERNELS):

@@ -250,40 +250,53 @@ def d2min_from(Py_ssize_t n, const long long[::1] i, const long long[::1] j,
     return D, (Jm.reshape(n, 2, 2) if gradient else None)
 
 
-def series_d2min(Py_ssize_t n, const double[:, ::1] pos, const long long[::1] i,
-                 const long long[::1] j, const double[:, ::1] d0, H, Hinv, bint rect,
-                 bint px, bint py, bint normalize):
-    """One step of ``D2minSeries`` in one call: the separations d1 of the reference pairs
-    (i, j) in the current frame ``pos`` (``separations``), D2min (N,) (``d2min_from``)
-    and its mean over the discs that have one (``np.nanmean``; NaN if none).
+def series_d2min(Py_ssize_t n, const double[:, ::1] ref, const double[:, ::1] pos,
+                 const long long[::1] i, const long long[::1] j, H0, Hinv0, bint rect0,
+                 bint px0, bint py0, H1, Hinv1, bint rect1, bint px1, bint py1,
+                 double rcut, bint normalize):
+    """One pair of frames of ``D2minSeries`` in one call, from the candidate pairs (i, j)
+    of the neighbour list valid for the reference frame ``ref`` (cell 0): the reference
+    separations and the rcut cut (``neighbours``), the current ones in ``pos`` (cell 1,
+    ``separations``), D2min (N,) (``d2min_from``) and its mean over the discs that have
+    one (``np.nanmean``; NaN if none).
 
     The sums over both discs of a pair go into one accumulator per disc (not the order of
     ``np.bincount(i) + np.bincount(j)``): the same D2min to round-off."""
-    cdef Geom g = _geom(H, Hinv, rect, px, py)
-    cdef Py_ssize_t k, p, q, cnt = 0, m = i.shape[0]
+    cdef Geom g0 = _geom(H0, Hinv0, rect0, px0, py0)
+    cdef Geom g1 = _geom(H1, Hinv1, rect1, px1, py1)
+    cdef Py_ssize_t k, p, q, u, kept = 0, cnt = 0, m = i.shape[0]
     acc = np.zeros((n, 8))            # X00, X01, X10, X11, Yxx, Yxy, Yyy, residual
     nbs = np.zeros(n, dtype=np.int64)
     Jm = np.empty((n, 4))
     D = np.empty(n)
-    sep = np.empty((m, 2))
+    sep = np.empty((m, 4))            # d0, d1 of the kept pairs
+    sel = np.empty(m, dtype=np.int64)
     cdef double[:, ::1] a = acc
     cdef long long[::1] c = nbs
     cdef double[:, ::1] J = Jm
     cdef double[::1] Dv = D
-    cdef double[:, ::1] d1 = sep
+    cdef double[:, ::1] dd = sep
+    cdef long long[::1] sv = sel
     cdef double x0, x1, y0, y1, t0, t1, t2, t3, t4, t5, t6, w, det, ia, ib, ic, rx, ry
-    cdef double tot = 0.0
+    cdef double tot = 0.0, r2 = rcut * rcut
     with nogil:
         for k in range(m):
             p = i[k]
             q = j[k]
+            x0 = ref[q, 0] - ref[p, 0]
+            x1 = ref[q, 1] - ref[p, 1]
+            _mi(&g0, &x0, &x1)
+            if not x0 * x0 + x1 * x1 < r2:
+                continue
             y0 = pos[q, 0] - pos[p, 0]
             y1 = pos[q, 1] - pos[p, 1]
-            _mi(&g, &y0, &y1)
-            d1[k, 0] = y0
-            d1[k, 1] = y1
-            x0 = d0[k, 0]
-            x1 = d0[k, 1]
+            _mi(&g1, &y0, &y1)
+            sv[kept] = k
+            dd[kept, 0] = x0
+            dd[kept, 1] = x1
+            dd[kept, 2] = y0
+            dd[kept, 3] = y1
+            kept += 1
             t0 = y0 * x0
             t1 = y0 * x1
             t2 = y1 * x0
@@ -316,11 +329,12 @@ def series_d2min(Py_ssize_t n, const double[:, ::1] pos, const long long[::1] i,
             J[p, 1] = a[p, 0] * ib + a[p, 1] * ic
             J[p, 2] = a[p, 2] * ia + a[p, 3] * ib
             J[p, 3] = a[p, 2] * ib + a[p, 3] * ic
-        for k in range(m):                  # residual d1 - J_p d0 (same sign for i and j)
-            x0 = d0[k, 0]
-            x1 = d0[k, 1]
-            y0 = d1[k, 0]
-            y1 = d1[k, 1]
+        for u in range(kept):               # residual d1 - J_p d0 (same sign for i and j)
+            k = sv[u]
+            x0 = dd[u, 0]
+            x1 = dd[u, 1]
+            y0 = dd[u, 2]
+            y1 = dd[u, 3]
             p = i[k]
             rx = y0 - J[p, 0] * x0 - J[p, 1] * x1
             ry = y1 - J[p, 2] * x0 - J[p, 3] * x1
@@ -339,45 +353,6 @@ def series_d2min(Py_ssize_t n, const double[:, ::1] pos, const long long[::1] i,
             else:
                 Dv[p] = NAN
     return D, (tot / cnt if cnt > 0 else float("nan"))
-
-
-def listed_neighbours(const double[:, ::1] pos, const double[:, ::1] build,
-                      const long long[::1] i, const long long[::1] j, H, Hinv, bint rect,
-                      bint px, bint py, double rcut, double limit2):
-    """``neighbours`` of the listed candidate pairs, or None when some disc has moved by
-    more than sqrt(limit2) since the list was built at ``build`` (``max_move2`` >
-    limit2: the list must be rebuilt), in one call."""
-    cdef Geom g = _geom(H, Hinv, rect, px, py)
-    cdef Py_ssize_t k, n = 0, m = i.shape[0], nd = pos.shape[0]
-    cdef double dx, dy, s, best = 0.0, r2 = rcut * rcut
-    with nogil:
-        for k in range(nd):
-            dx = pos[k, 0] - build[k, 0]
-            dy = pos[k, 1] - build[k, 1]
-            _mi(&g, &dx, &dy)
-            s = dx * dx + dy * dy
-            if s > best or s != s:
-                best = s
-    if best > limit2:
-        return None
-    ii = np.empty(m, dtype=np.int64)
-    jj = np.empty(m, dtype=np.int64)
-    out = np.empty((m, 2))
-    cdef long long[::1] iv = ii
-    cdef long long[::1] jv = jj
-    cdef double[:, ::1] o = out
-    with nogil:
-        for k in range(m):
-            dx = pos[j[k], 0] - pos[i[k], 0]
-            dy = pos[j[k], 1] - pos[i[k], 1]
-            _mi(&g, &dx, &dy)
-            if dx * dx + dy * dy < r2:
-                iv[n] = i[k]
-                jv[n] = j[k]
-                o[n, 0] = dx
-                o[n, 1] = dy
-                n += 1
-    return ii[:n], jj[:n], out[:n]
 
 
 def cell_pairs(const double[:, ::1] pos, H, Hinv, bint rect, bint px, bint py,

@@ -277,7 +277,8 @@ class D2minSeries:
             raise ValueError(f"skin must be a length >= 0, got {skin!r}")
         self.lag, self.normalize, self.skin = int(lag), bool(normalize), float(skin)
         self.keep_particles = bool(keep_particles)
-        self._ref = []            # (positions, cell, (i, j, d0)) of the last lag snapshots
+        self._ref = []            # (positions, cell, pairs) of the last lag snapshots:
+        #                           the list's candidates (compiled), or (i, j, d0)
         self._list = None         # (candidate pairs, positions at build)
         self._n = None
         self._times, self._pair_times = [], []
@@ -285,17 +286,9 @@ class D2minSeries:
         self.rebuilds = 0
         self._done = False
 
-    def _pairs_of(self, pos, cell):
-        if _COMPILED:           # the move check and the distance cut in one kernel call
-            if self._list is not None:
-                (i, j), p_build = self._list
-                out = _d2min.listed_neighbours(pos, p_build, i, j, *_geometry(cell),
-                                               self.rcut, (0.5 * self.skin) ** 2)
-                if out is not None:
-                    return out
-            self._list = (_candidate_pairs(pos, cell, self.rcut + self.skin), pos)
-            self.rebuilds += 1
-            return _d2min.neighbours(pos, *self._list[0], *_geometry(cell), self.rcut)
+    def _candidates(self, pos, cell):
+        """The candidate pairs of the skin list, rebuilt when a disc has moved by more
+        than skin / 2 since the last build."""
         if self._list is not None:
             _, p_build = self._list
             if _max_move2(pos, p_build, cell) > (0.5 * self.skin) ** 2:
@@ -303,7 +296,7 @@ class D2minSeries:
         if self._list is None:
             self._list = (_candidate_pairs(pos, cell, self.rcut + self.skin), pos.copy())
             self.rebuilds += 1
-        return _neighbours(pos, cell, self.rcut, self._list[0])
+        return self._list[0]
 
     def append(self, atoms, time: float | None = None):
         """Add a snapshot of ``atoms`` at ``time`` (default: its index); returns self."""
@@ -312,14 +305,17 @@ class D2minSeries:
             self._n = len(pos)
         elif len(pos) != self._n:
             raise ValueError("every snapshot must hold the same discs")
-        pos = np.array(pos, dtype=float, order="C")      # a copy, kept as the list's
+        pos = np.array(pos, dtype=float, order="C")      # a copy, kept as the reference
         t = float(len(self._times) if time is None else time)
         if len(self._ref) == self.lag:
-            _, _, (i, j, d0) = self._ref.pop(0)
-            if _COMPILED:       # separations, fits and the mean in one kernel call
-                D, mean = _d2min.series_d2min(self._n, pos, i, j, d0, *_geometry(cell),
-                                              self.normalize)
+            p0, c0, pairs = self._ref.pop(0)
+            if _COMPILED:
+                # the reference frame's candidates: the cut, both separations, the fits
+                # and the mean in one kernel call
+                D, mean = _d2min.series_d2min(self._n, p0, pos, *pairs, *_geometry(c0),
+                                              *_geometry(cell), self.rcut, self.normalize)
             else:
+                i, j, d0 = pairs
                 d1 = _separations(pos, i, j, cell)
                 D = _d2min_from(self._n, i, j, d0, d1, self.normalize, False)[0]
                 mean = np.nanmean(D)
@@ -327,7 +323,10 @@ class D2minSeries:
             self._last = D
             self._pair_times.append(self._times[len(self._pair_times)])
             self._D.append(D if self.keep_particles else None)
-        self._ref.append((pos, cell, self._pairs_of(pos, cell)))
+        pairs = self._candidates(pos, cell)
+        if not _COMPILED:
+            pairs = _neighbours(pos, cell, self.rcut, pairs)
+        self._ref.append((pos, cell, pairs))
         self._times.append(t)
         return self
 
