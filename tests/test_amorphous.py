@@ -276,6 +276,36 @@ def test_d2min_series_compiled_agrees_with_numpy_reference(glass, monkeypatch):
     _assert_same(d2min(frames[2], frames[4], 3.6), b.particle_d2min[2])
 
 
+def test_d2min_series_compiled_agrees_with_numpy_reference_reusing_the_list(glass,
+                                                                           monkeypatch):
+    """D2minSeries in a Lees-Edwards cell tilted by 0.3 with small steps (the skin list is
+    reused over several frames, positions shifted by random cell vectors each frame) and
+    one large step that forces a rebuild: the compiled path (candidates kept per reference
+    frame, one kernel call per append) equals the numpy path to 1e-12, and both rebuild
+    exactly twice."""
+    rng = np.random.default_rng(14)
+    base = _deform(glass, [[1.0, 0.3], [0.0, 1.0]])
+    walk = np.zeros((len(glass), 2))
+    frames = []
+    for k in range(7):
+        walk += rng.normal(0, 0.6 if k == 5 else 0.02, walk.shape)
+        f = base.copy()
+        f.positions = f.positions + np.pad(walk, ((0, 0), (0, 1)))
+        frames.append(_scrambled(f, rng, 0.0))
+
+    def series():
+        s = D2minSeries(rcut=3.6, lag=2, skin=1.0)
+        for f in frames:
+            s.append(f)
+        return s.compute()
+
+    a, b = _on_both_paths(monkeypatch, series, _SERIES_KERNELS)
+    assert a.rebuilds == b.rebuilds == 2
+    _assert_same(a.particle_d2min, b.particle_d2min)
+    _assert_same(a.mean, b.mean)
+    _assert_same(d2min(frames[1], frames[3], 3.6), b.particle_d2min[1])
+
+
 @pytest.mark.parametrize("case", ["rectangular", "Lees-Edwards tilted", "open y axis",
                                   "two cells across"])
 def test_d2min_cell_list_candidates_equal_the_kdtree_pairs(glass, monkeypatch, case):
