@@ -1,12 +1,18 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
 """Compiled kernels of :mod:`chiralgran.analysis.deformation` (D2min).
 
-The same arithmetic, operation for operation, as the numpy reference functions of that
-module (``_min_image``, ``_neighbours``, ``_d2min_from``): minimum-image separations of a
-pair list, the cut on the neighbour distance, the largest displacement since a list
-build, and the Falk-Langer sums, local fits and residuals.  The sums are accumulated in
-the order of ``np.bincount`` (over i, then over j, added), so the results agree with the
-numpy path to round-off (bit for bit in a rectangular cell; tests/test_amorphous.py).
+``separations``, ``neighbours``, ``max_move2`` and ``d2min_from`` do the same arithmetic,
+operation for operation, as the numpy reference functions of that module (``_min_image``,
+``_neighbours``, ``_d2min_from``): minimum-image separations of a pair list, the cut on
+the neighbour distance, the largest displacement since a list build, and the Falk-Langer
+sums, local fits and residuals, accumulated in the order of ``np.bincount`` (over i, then
+over j, added), so that ``d2min`` agrees with the numpy path to round-off (bit for bit in
+a rectangular cell; tests/test_amorphous.py).
+
+``cell_pairs`` (the skin list's candidates from a cell list; the reference uses scipy's
+cKDTree) finds the same pairs in another order, and ``series_d2min`` (one frame of
+``D2minSeries`` in one call) accumulates both discs of a pair together: the same D2min to
+round-off (1e-12 relative in the tests).
 
 Cells are passed as (H, H^-1) row-major with the cell vectors as columns, ``rect`` (H
 diagonal: per-axis minimum image, as the reference) and the periodicity of each axis.
