@@ -262,22 +262,33 @@ def _parse_loads(loads):
     return out
 
 
-def load_scene(path):
-    """Read and validate a TOML scene file."""
+def read_toml(path: str | os.PathLike, kind: str = "scene", error: type[Exception] = SceneError,
+              hint: str = "") -> dict:
+    """The table of TOML file ``path``; every way of failing is one line ``error``.
+
+    ``kind`` names the file in the messages ("scene file ... does not exist", "... is a
+    folder, not a scene file"); ``hint`` follows the message for a file that is not text.
+    """
     path = os.fspath(path)
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
-        raise SceneError(f"scene file {path} does not exist") from None
+        raise error(f"{kind} file {path} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{path} is not valid TOML: {exc}") from exc
+        raise error(f"{path} is not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
-        raise SceneError(f"{path} is not a TOML scene file: byte {exc.start} is not UTF-8 "
-                         "text (is it a trajectory or checkpoint? `chiralgran run` takes a "
-                         ".toml scene, `chiralgran resume` a .ckpt)") from None
+        raise error(f"{path} is not a TOML {kind} file: byte {exc.start} is not UTF-8 "
+                    f"text{hint}") from None
     except IsADirectoryError:
-        raise SceneError(f"{path} is a folder, not a scene file") from None
+        raise error(f"{path} is a folder, not a {kind} file") from None
+
+
+def load_scene(path):
+    """Read and validate a TOML scene file."""
+    path = os.fspath(path)
+    data = read_toml(path, hint=" (is it a trajectory or checkpoint? `chiralgran run` takes "
+                                "a .toml scene, `chiralgran resume` a .ckpt)")
     return parse_scene(data, os.path.dirname(os.path.abspath(path)))
 
 

@@ -271,6 +271,23 @@ def test_malformed_sweep_file_refused_naming_the_key(tmp_path, capsys, case, old
     assert not (tmp_path / "s.h5").exists()                    # nothing ran
 
 
+@pytest.mark.parametrize("make, msg", [
+    (lambda p: p.write_bytes(b"\x89HDF\r\n\x1a\n\x00\xff"),
+     r"is not a TOML sweep file: byte \d+ is not UTF-8 text"),
+    (lambda p: p.mkdir(), r"is a folder, not a sweep file"),
+    (lambda p: None, r"sweep file .* does not exist"),
+], ids=["binary", "folder", "missing"])
+def test_unreadable_sweep_file_is_one_line_error(tmp_path, capsys, make, msg):
+    """Not text, a folder, absent: exit 2 and one line (read as the scene files are)."""
+    import re
+    path = tmp_path / "SWEEP.toml"
+    make(path)
+    assert cli_main(["sweep", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("chiralgran: error:")
+    assert re.search(msg, err)
+
+
 # ---------------------------------------------------------------------- the store
 def test_store_has_one_writer_and_failed_writes_leave_it_intact(tmp_path, monkeypatch):
     store = tmp_path / "s.h5"

@@ -18,12 +18,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from .grid import Grid, Point, SweepError, canonical, flatten, point_id
+from ..scene import read_toml
 from .point import MEASURES, measure_class, takes_seed
-
-try:                                    # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:             # pragma: no cover - Python < 3.11
-    import tomli as tomllib
 
 __all__ = ["BUILDER_KEYS", "SWEEP_KEYS", "Sweep", "load_sweep", "parse_sweep"]
 
@@ -234,13 +230,7 @@ class Sweep:
         self.scene_kind, self.scene_fn, self.scene_takes_seed = "toml", None, False
         if isinstance(scene, (str, os.PathLike)):
             path = os.fspath(scene)
-            try:
-                with open(path, "rb") as fh:
-                    raw = tomllib.load(fh)
-            except FileNotFoundError:
-                raise SweepError(f"scene file {path} does not exist") from None
-            except tomllib.TOMLDecodeError as exc:
-                raise SweepError(f"{path} is not valid TOML: {exc}") from None
+            raw = read_toml(path, "scene", SweepError)
             self.base_dir = os.path.dirname(os.path.abspath(path))
             self.scene_name = os.path.basename(path)
         elif isinstance(scene, Mapping):
@@ -524,12 +514,7 @@ def parse_sweep(data: Mapping, base_dir: str = ".") -> tuple[Sweep, str]:
 def load_sweep(path) -> tuple[Sweep, str]:
     """Read and check a SWEEP.toml file; returns ``(sweep, store_path)``."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise SweepError(f"sweep file {path} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "sweep", SweepError,
+                     hint=" (`chiralgran sweep` takes a SWEEP.toml file)")
     return parse_sweep(data, os.path.dirname(os.path.abspath(path)))
 
