@@ -42,6 +42,8 @@ import os
 
 import numpy as np
 
+from .frames import FrameFile
+
 __all__ = ["GSDReader", "GSDWriter", "hoomd_frame", "is_gsd", "read_gsd", "write_gsd"]
 
 
@@ -239,7 +241,7 @@ def _steps(fl):
     return out
 
 
-class GSDReader:
+class GSDReader(FrameFile):
     """Random access to a GSD file: ``len``, ``[k]`` (``ase.Atoms``), ``[a:b]``,
     ``steps``, ``parameters``; a context manager."""
 
@@ -268,23 +270,11 @@ class GSDReader:
         """Step of every frame (read from the step chunks only)."""
         return _steps(self._traj.file)
 
-    def __getitem__(self, index):
-        if isinstance(index, slice):
-            return [self[k] for k in range(len(self))[index]]
-        k = int(index)
-        n = len(self)
-        if not -n <= k < n:
-            raise IndexError(f"frame {index} out of range: {self.path} has {n} frames")
-        return _atoms_from_frame(self._traj[k % n], self.pbc)
+    def _frame(self, k):
+        return _atoms_from_frame(self._traj[k], self.pbc)
 
     def close(self):
         self._traj.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def read_gsd(path, index=slice(None)):

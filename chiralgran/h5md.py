@@ -44,6 +44,7 @@ from ase import Atoms
 from ase.calculators.singlepoint import SinglePointCalculator
 
 from .defaults import disc_inertia
+from .frames import FrameFile
 
 __all__ = [
     "H5MDReader",
@@ -497,7 +498,7 @@ def _readable_frames(f, check=None):
     return k
 
 
-class H5MDReader:
+class H5MDReader(FrameFile):
     """Random access to the frames of an H5MD file written by :class:`H5MDWriter`.
 
     ``len(reader)``, ``reader[k]`` (``ase.Atoms``), ``reader[a:b]`` (list),
@@ -582,16 +583,6 @@ class H5MDReader:
                 atoms.calc = SinglePointCalculator(atoms, forces=f)
         return atoms
 
-    def __getitem__(self, index):
-        if isinstance(index, slice):
-            return [self._frame(k) for k in range(self.nframes)[index]]
-        k = int(index)
-        if k < 0:
-            k += self.nframes
-        if not 0 <= k < self.nframes:
-            raise IndexError(f"frame {index} out of range: {self.path} has {self.nframes} frames")
-        return self._frame(k)
-
     def contacts(self, k):
         """Contact network of frame ``k``: dict i, j, s, state, fn, ft."""
         if "chiralgran/contacts" not in self.file:
@@ -603,12 +594,6 @@ class H5MDReader:
 
     def close(self):
         self.file.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def read_h5md(path, index=slice(None)):

@@ -213,14 +213,9 @@ def open_frames(path):
 def load_frames(path, index=slice(None)):
     """Frames from an H5MD trajectory, a GSD file, an extxyz/other ASE file, or a
     checkpoint: one ``Atoms`` for an int ``index``, a list for a slice (default all)."""
+    from .frames import select
     with open_frames(path) as frames:
-        if isinstance(index, slice):
-            return [frames[k] for k in range(len(frames))[index]]
-        n = len(frames)
-        k = int(index)
-        if not -n <= k < n:
-            raise IndexError(f"frame {index} out of range: {path} has {n} frames")
-        return frames[k]
+        return select(frames, index, path)
 
 
 def _colour_label(color, prev):
