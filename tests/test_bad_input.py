@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scenes import scene_text
 
 import chiralgran as cg
 from chiralgran.checkpoint import Checkpointer, CheckpointError, load_checkpoint
@@ -245,33 +246,9 @@ def test_blow_up_keeps_last_good_outputs(tmp_path):
 
 
 # ---------------------------------------------------------------------- scene files, CLI
-GOOD_SCENE = """
-[lattice]
-nx = 6
-ny = 6
-phi = 0.93
-
-[model]
-kt = 10.0
-zeta_n = 0.5
-eps = 0.3
-nthreads = 1
-
-[drive]
-type = "oscillatory"
-amplitude = 0.08
-period = 10.0
-
-[run]
-dt = 0.05
-steps = 100
-max_overlap = 1.0
-
-[output]
-h5md = "run.h5"
-interval = 50
-checkpoint = "run.ckpt"
-"""
+GOOD_SCENE = scene_text(
+    model="nthreads = 1\n", run="dt = 0.05\nsteps = 100\nmax_overlap = 1.0\n",
+    output='h5md = "run.h5"\ninterval = 50\ncheckpoint = "run.ckpt"\n')
 
 
 @pytest.fixture

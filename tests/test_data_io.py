@@ -9,6 +9,7 @@ import textwrap
 import h5py
 import numpy as np
 import pytest
+from scenes import scene_text
 
 import chiralgran as cg
 from chiralgran import cli_data
@@ -359,34 +360,10 @@ def test_view_mp4(tmp_path):
 
 
 # ---------------------------------------------------------------------- scenes + CLI
-SCENE = """
-[lattice]
-nx = 6
-ny = 6
-phi = 0.93
-
-[model]
-kt = 10.0
-zeta_n = 0.5
-eps = 0.3
-
-[drive]
-type = "oscillatory"
-amplitude = 0.08
-period = 10.0
-
-[run]
-dt = {dt}
-steps = 300
-check_timestep = {check}
-
-[output]
-h5md = "run.h5"
-interval = 50
-contacts = true
-checkpoint = "run.ckpt"
-checkpoint_interval = 100
-"""
+SCENE = scene_text(
+    run="dt = {dt}\nsteps = 300\ncheck_timestep = {check}\n",
+    output=('h5md = "run.h5"\ninterval = 50\ncontacts = true\ncheckpoint = "run.ckpt"\n'
+            "checkpoint_interval = 100\n"))
 
 
 @pytest.mark.parametrize("text, msg", [

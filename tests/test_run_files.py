@@ -15,39 +15,16 @@ import time
 import numpy as np
 import pytest
 from h5compare import assert_same_gsd, assert_same_h5, snapshot
+from scenes import scene_text
 
 from chiralgran import cli
 from chiralgran.checkpoint import load_checkpoint
 from chiralgran.h5md import H5MDReader
 
-SCENE = """
-[lattice]
-nx = 6
-ny = 6
-phi = 0.93
-
-[model]
-kt = 10.0
-zeta_n = 0.5
-eps = 0.3
-nthreads = 1
-
-[drive]
-type = "oscillatory"
-amplitude = 0.08
-period = 10.0
-
-[run]
-dt = 0.05
-steps = {steps}
-
-[output]
-h5md = "{h5md}"
-interval = {interval}
-contacts = true
-checkpoint = "{ckpt}"
-checkpoint_interval = {every}
-"""
+SCENE = scene_text(
+    model="nthreads = 1\n", run="dt = 0.05\nsteps = {steps}\n",
+    output=('h5md = "{h5md}"\ninterval = {interval}\ncontacts = true\ncheckpoint = "{ckpt}"\n'
+            "checkpoint_interval = {every}\n"))
 
 ENV = dict(os.environ, CHIRALGRAN_NUM_THREADS="1", OMP_NUM_THREADS="1")
 
