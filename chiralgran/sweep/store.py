@@ -34,6 +34,7 @@ import socket
 
 import numpy as np
 
+from ..runfiles import fsync_dir
 from .grid import SweepError
 
 try:
@@ -292,11 +293,4 @@ class ResultStore:
             if os.path.exists(tmp):
                 os.unlink(tmp)
             raise
-        try:
-            dfd = os.open(os.path.dirname(self.path), os.O_RDONLY)
-            try:
-                os.fsync(dfd)
-            finally:
-                os.close(dfd)
-        except OSError:                          # pragma: no cover - not on every system
-            pass
+        fsync_dir(os.path.dirname(self.path))
