@@ -167,25 +167,27 @@ def relax(atoms, max_overlap: float = 0.05, fmax: float | None = None, steps: in
         raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
     converged = True
     try:
-        f = float(fmax)
         if optimizer == "fire":
             c = _Contacts(atoms, kn, skin=0.5 * rmin)
-            p = atoms.positions[:, :2].copy()
-            pos = np.zeros((n, 3))
-            while True:
-                p, converged = _fire(p, c, f, steps, maxstep)
+
+            def stage(f):                   # -> (converged, steps left)
+                p, ok = _fire(atoms.positions[:, :2].copy(), c, f, steps, maxstep)
+                pos = np.zeros((n, 3))
                 pos[:, :2] = p
                 atoms.positions = pos
-                # converged at f but still too deep: tighten (jammed packings, see fmax)
-                if not (converged and f > fmax * 1e-4
-                        and deepest_overlap(atoms) > max_overlap):
-                    break
-                f *= 0.1
-        elif deepest_overlap(atoms) > max_overlap or fmax > 0:
+                return ok, True
+        else:
             opt = FIRE(atoms, maxstep=maxstep, logfile=logfile)
+
+            def stage(f):
+                ok = bool(opt.run(fmax=f, steps=max(int(steps) - opt.nsteps, 0)))
+                return ok, opt.nsteps < int(steps)
+        f = float(fmax)
+        if optimizer == "fire" or deepest_overlap(atoms) > max_overlap or fmax > 0:
             while True:
-                converged = bool(opt.run(fmax=f, steps=max(int(steps) - opt.nsteps, 0)))
-                if not (converged and f > fmax * 1e-4 and opt.nsteps < int(steps)
+                converged, left = stage(f)
+                # converged at f but still too deep: tighten (jammed packings, see fmax)
+                if not (converged and left and f > fmax * 1e-4
                         and deepest_overlap(atoms) > max_overlap):
                     break
                 f *= 0.1
