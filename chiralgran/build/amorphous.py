@@ -15,7 +15,7 @@ import numpy as np
 from ..checks import check_finite, deepest_overlap
 from ..defaults import DENSITY
 from .lattice import discs
-from .relax import relax
+from .relax import check_optimizer, relax
 
 __all__ = ["bidisperse_packing"]
 
@@ -81,9 +81,7 @@ def bidisperse_packing(n: int, phi: float, radii=(1.0, 1.4), fraction: float = 0
     if not 0.0 <= fraction <= 1.0:
         raise ValueError(f"fraction (number fraction of radius {r[0]:g}) must be in [0, 1], "
                          f"got {fraction!r}")
-    from .relax import OPTIMIZERS
-    if optimizer not in OPTIMIZERS:
-        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
+    check_optimizer(optimizer)    # here: relax's errors below are reported as an unreachable phi
     rng = np.random.default_rng(seed)
     n0 = round(fraction * n)
     rad = np.where(np.arange(n) < n0, r[0], r[1])

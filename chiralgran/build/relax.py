@@ -16,10 +16,16 @@ import numpy as np
 
 from ..checks import check_positive, deepest_overlap
 
-__all__ = ["OPTIMIZERS", "relax"]
+__all__ = ["OPTIMIZERS", "check_optimizer", "relax"]
 
 #: implementations of :func:`relax`
 OPTIMIZERS = ("fire", "ase")
+
+
+def check_optimizer(optimizer):
+    """Refuse an optimizer name that :func:`relax` does not know (ValueError)."""
+    if optimizer not in OPTIMIZERS:
+        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
 
 
 class _Contacts:
@@ -163,8 +169,7 @@ def relax(atoms, max_overlap: float = 0.05, fmax: float | None = None, steps: in
     atoms.arrays["angular_velocities"][:] = 0.0
     atoms.arrays["angles"][:] = 0.0
     atoms.calc = ChiralGranular(kn=kn, kt=0.0, zeta_n=0.0, zeta_t=0.0, mu=0.0)
-    if optimizer not in OPTIMIZERS:
-        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}")
+    check_optimizer(optimizer)
     converged = True
     try:
         if optimizer == "fire":
