@@ -12,7 +12,7 @@ from ase import Atoms
 
 from ..cell import Cell
 from ..checks import check_atoms, check_finite
-from ..defaults import DENSITY, MODEL, RADIUS
+from ..defaults import DENSITY, RADIUS
 
 __all__ = ["discs", "triangular_lattice", "lattice_spacing", "lattice_scene"]
 
