@@ -32,9 +32,17 @@ def to_json(data, indent=2):
 
 
 def write_json(data, path):
+    """Write ``data`` as JSON (:func:`to_json`) to ``path``, creating its folder.
+
+    Atomic (:func:`chiralgran.runfiles.atomic_output`): an interrupted or failing write
+    leaves the previous file as it was, never a truncated one.  Returns ``path``.
+    """
+    from .runfiles import atomic_output
+
+    text = to_json(data) + "\n"
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    with open(path, "w") as fh:
-        fh.write(to_json(data) + "\n")
+    with atomic_output(path) as tmp, open(tmp, "w") as fh:
+        fh.write(text)
     return path
 
 

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 import chiralgran as cg
-from chiralgran.results import to_json
+from chiralgran.results import to_json, write_json
 
 #: the amorphous scene of these scripts
 SCENE = dict(phi=0.85, radii=(1.0, 1.4), fraction=0.5, dt=0.01, period=1.0)
@@ -38,14 +38,9 @@ def paths(out, name):
     return base + ".png", base + ".json", base + ".partial.json"
 
 
-def write_atomic(data, path):
-    """Write ``data`` as JSON to ``path`` through a temporary file (an interrupted run
-    never leaves a truncated file)."""
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        fh.write(to_json(data) + "\n")
-    os.replace(tmp, path)
-    return path
+#: write ``data`` as JSON to ``path`` atomically (an interrupted run never leaves a
+#: truncated file)
+write_atomic = write_json
 
 
 def load_partial(path, config):

@@ -19,7 +19,7 @@ import numpy as np
 import chiralgran as cg
 from chiralgran.analysis import Defects, SpinMap
 from chiralgran.checks import deepest_overlap
-from chiralgran.results import to_json
+from chiralgran.results import write_json
 
 #: the polycrystal scene (docs/validation.md, "Crystals with defects"): paper values where
 #: it gives them (mu = 1, eps = 0.6, gamma_d = 1e-3, T_d = 1, dt = 0.01, no drag, N in
@@ -56,14 +56,8 @@ def parser(doc, name):
     return ap
 
 
-def save_json(data, path):
-    """Write ``data`` as JSON atomically (a stopped run never leaves half a file)."""
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        fh.write(to_json(data) + "\n")
-    os.replace(tmp, path)
-    return path
+#: write ``data`` as JSON atomically (a stopped run never leaves half a file)
+save_json = write_json
 
 
 def load_json(path, default=None):

@@ -31,7 +31,7 @@ import numpy as np
 
 import chiralgran as cg
 from chiralgran.boundary import boundary_scene, layer_index, layer_profile, slab_index
-from chiralgran.results import to_json
+from chiralgran.results import write_json
 
 NAME = "fig3f_boundary_ko"
 LAYERS = 100
@@ -40,13 +40,6 @@ DT = 0.01
 # relaxation of a step (docs/validation.md): ~3 periods at T_d = 100, ~15 at T_d = 20
 FMT = {"float": "{:.1e}".format}
 CASES = [(100.0, 1e-3, 25, 5, 10), (20.0, 1e-3, 300, 20, 60), (20.0, 2e-4, 300, 20, 60)]
-
-
-def write_atomic(data, path):
-    tmp = path + ".part"
-    with open(tmp, "w") as fh:
-        fh.write(to_json(data) + "\n")
-    os.replace(tmp, path)
 
 
 def stress_cost(nx, steps=2000):
@@ -199,7 +192,7 @@ def main():
               f"measure {r['wall_measure_s']:.0f} s, equilibrate "
               f"{r['wall_equilibrate_s']:.0f} s", flush=True)
         out["wall_s"] = time.time() - t0
-        write_atomic(out, js)                  # partial results survive an interruption
+        write_json(out, js)                  # partial results survive an interruption
     plot(os.path.join(args.out, args.name + ".png"), out)
     print(f"wrote {args.out}/{args.name}.png and .json ({out['wall_s']:.0f} s)")
 
