@@ -97,10 +97,26 @@ class PointStore:
         return res
 
 
-def build_polycrystal(n, phi, grains, seed, min_distance, max_overlap):
-    return cg.build.polycrystal(
+def polycrystal_atoms(
+    n,
+    phi,
+    grains,
+    seed,
+    mu,
+    eps,
+    kt,
+    zeta=0.0,
+    zeta_r=0.0,
+    min_distance=POLY["min_distance"],
+    max_overlap=POLY["max_overlap"],
+):
+    """The polycrystal scene at one point: ``cg.build.polycrystal`` with its calculator
+    (serial); the one scene of fig4a, sm_stability and sm_polycrystal_moduli."""
+    atoms = cg.build.polycrystal(
         n, phi, grains, seed=seed, min_distance=min_distance, max_overlap=max_overlap
     )
+    atoms.calc = cg.ChiralGranular(kt=kt, mu=mu, eps=eps, zeta=zeta, zeta_r=zeta_r, nthreads=1)
+    return atoms
 
 
 def polycrystal_point(
@@ -136,9 +152,10 @@ def polycrystal_point(
         of the sampled atoms are appended to it.
     """
     t0 = time.time()
-    atoms = build_polycrystal(n, phi, grains, seed, min_distance, max_overlap)
+    atoms = polycrystal_atoms(
+        n, phi, grains, seed, mu, eps, kt, zeta, zeta_r, min_distance, max_overlap
+    )
     worst = deepest_overlap(atoms)
-    atoms.calc = cg.ChiralGranular(kt=kt, mu=mu, eps=eps, zeta=zeta, zeta_r=zeta_r, nthreads=1)
     drive = cg.OscillatoryShear(amplitude, period) if amplitude > 0 else None
     dyn = cg.DrivenDynamics(atoms, dt, drive=drive)
     nsp = round(period / dt)

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 from _common import pyplot, save_figure
-from _crystal_runs import POLY, PointStore, build_polycrystal, parser, save_json, spin_map_point
+from _crystal_runs import PointStore, parser, polycrystal_atoms, save_json, spin_map_point
 
 import chiralgran as cg
 
@@ -45,12 +45,6 @@ SCENE = {
 }
 PROTOCOL = {"step": 1e-4, "nsteps": 4, "relax": 20, "average": 20, "equilibrate": 100}
 EPS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
-
-
-def _atoms(eps, n, phi, grains, seed, mu, kt):
-    atoms = build_polycrystal(n, phi, grains, seed, POLY["min_distance"], POLY["max_overlap"])
-    atoms.calc = cg.ChiralGranular(eps=eps, mu=mu, kt=kt, nthreads=1)
-    return atoms
 
 
 def tensor_point(
@@ -74,7 +68,7 @@ def tensor_point(
     """Elastic tensor of the polycrystal at one eps: dict of the moduli and errors."""
     import warnings
 
-    atoms = _atoms(eps, n, phi, grains, seed, mu, kt)
+    atoms = polycrystal_atoms(n, phi, grains, seed, mu, eps, kt)
     et = cg.measure.ElasticTensor(
         amplitude=amplitude,
         period=period,
@@ -124,7 +118,7 @@ def spin_point(
     threshold=0.9,
 ):
     """Per-disc emergent spin map of the polycrystal and its statistics."""
-    atoms = _atoms(eps, n, phi, grains, seed, mu, kt)
+    atoms = polycrystal_atoms(n, phi, grains, seed, mu, eps, kt)
     sm, apsi, pos = spin_map_point(atoms, amplitude, period, dt, equilibrate, average)
     counts, edges = sm.histogram(40)
     return {

@@ -30,7 +30,8 @@ import time
 
 import numpy as np
 from _common import pyplot, save_figure
-from _crystal_runs import POLY, PointStore, build_polycrystal, parser, polycrystal_point, save_json
+from _crystal_runs import (POLY, PointStore, parser, polycrystal_atoms, polycrystal_point,
+                          save_json)
 from _sweep import add_sweep_options
 
 import chiralgran as cg
@@ -95,11 +96,10 @@ def polycrystal_dynamics(mu, eps=0.6, amplitude=1e-2, n=1000, grains=4, phi=0.90
                          seed=1):
     """The sweep's scene: the polycrystal of :data:`BASE` at one point, with its
     calculator and the oscillatory drive (T_d = 1, dt = 0.01), as a DrivenDynamics."""
-    b = dict(BASE, mu=mu, eps=eps, amplitude=amplitude, n=n, grains=grains, phi=phi, kt=kt)
-    atoms = build_polycrystal(n, phi, grains, seed, b["min_distance"], b["max_overlap"])
-    atoms.calc = cg.ChiralGranular(kt=kt, mu=mu, eps=eps, zeta=b["zeta"], zeta_r=b["zeta_r"],
-                                   nthreads=1)
-    return cg.DrivenDynamics(atoms, b["dt"], drive=cg.OscillatoryShear(amplitude, b["period"]))
+    atoms = polycrystal_atoms(n, phi, grains, seed, mu, eps, kt, BASE["zeta"], BASE["zeta_r"],
+                              BASE["min_distance"], BASE["max_overlap"])
+    return cg.DrivenDynamics(atoms, BASE["dt"],
+                             drive=cg.OscillatoryShear(amplitude, BASE["period"]))
 
 
 def order_series(dyn, periods=1000, sample=10, steady_fraction=0.2):
