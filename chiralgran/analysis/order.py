@@ -70,6 +70,18 @@ def _safe_incircle(margin, L):
     return np.minimum(e, L)
 
 
+def _incircle(x, y, a, b, c, d):
+    """In-circle determinant of the points a, b, c (counterclockwise) and d: > 0 where d
+    is inside their circumcircle.  Index arrays into arrays ``x``, ``y`` (vectorised) or
+    ints into lists (the flip loop); the same arithmetic either way."""
+    ax, ay = x[a] - x[d], y[a] - y[d]
+    bx, by = x[b] - x[d], y[b] - y[d]
+    cx, cy = x[c] - x[d], y[c] - y[d]
+    return ((ax * ax + ay * ay) * (bx * cy - by * cx)
+            - (bx * bx + by * by) * (ax * cy - ay * cx)
+            + (cx * cx + cy * cy) * (ax * by - ay * bx))
+
+
 class _Triangulation:
     """Delaunay triangulation of discs and a layer of their periodic images, kept as a
     planar triangulation (vertices = image points: owner disc + fractional position;
@@ -203,14 +215,6 @@ class _Triangulation:
                     df[:, ax] -= np.rint(df[:, ax])
         return (self.fw + df[self.idx]) @ H.T
 
-    def _incircle(self, x, y, a, b, c, d):
-        ax, ay = x[a] - x[d], y[a] - y[d]
-        bx, by = x[b] - x[d], y[b] - y[d]
-        cx, cy = x[c] - x[d], y[c] - y[d]
-        return ((ax * ax + ay * ay) * (bx * cy - by * cx)
-                - (bx * bx + by * by) * (ax * cy - ay * cx)
-                + (cx * cx + cy * cy) * (ax * by - ay * bx))
-
     def _reference(self, pts):
         """Remember ``pts`` and, for every triangle and edge test, how far its points may
         move from there before the orientation or the in-circle sign could change."""
@@ -236,7 +240,7 @@ class _Triangulation:
         self.Tcols = (np.ascontiguousarray(T[:, 0]), np.ascontiguousarray(T[:, 1]),
                       np.ascontiguousarray(T[:, 2]))
         a, b, c, d = self.test
-        det = self._incircle(x, y, a, b, c, d)
+        det = _incircle(x, y, a, b, c, d)
         L = np.sqrt(np.max(np.stack([(x[k] - x[d]) ** 2 + (y[k] - y[d]) ** 2 for k in (a, b, c)]),
                            axis=0))
         # det is a sum of three products |u|^2 (v x w) of vectors of length <= L, each
@@ -281,7 +285,7 @@ class _Triangulation:
         a, b, c, d = self.test
         m = np.maximum(np.maximum(disp[a], disp[b]), np.maximum(disp[c], disp[d]))
         chk = np.flatnonzero(m >= self.safe_test2)
-        det = self._incircle(x, y, a[chk], b[chk], c[chk], d[chk])
+        det = _incircle(x, y, a[chk], b[chk], c[chk], d[chk])
         bad = det >= -tol
         if not bad.any():
             if len(chk) > 0.3 * len(a):
@@ -330,15 +334,6 @@ class _Triangulation:
         more than ``max_flips`` flips."""
         simp, nb = self.simp, self.nb
         x, y = x.tolist(), y.tolist()
-
-        def incircle(a, b, c, d):
-            ax, ay = x[a] - x[d], y[a] - y[d]
-            bx, by = x[b] - x[d], y[b] - y[d]
-            cx, cy = x[c] - x[d], y[c] - y[d]
-            return ((ax * ax + ay * ay) * (bx * cy - by * cx)
-                    - (bx * bx + by * by) * (ax * cy - ay * cx)
-                    + (cx * cx + cy * cy) * (ax * by - ay * bx))
-
         flips = 0
         while stack:
             t, v = stack.pop()
@@ -351,7 +346,7 @@ class _Triangulation:
                 continue
             w = w[0]
             d = int(simp[t2, w])
-            if incircle(p, q, r, d) <= tol:
+            if _incircle(x, y, p, q, r, d) <= tol:
                 continue                                  # already Delaunay
             # the new triangles (p, q, d), (p, d, r) must be counterclockwise (convex quad;
             # not so where a stale triangle of the image layer has folded)
