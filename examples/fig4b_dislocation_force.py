@@ -57,11 +57,22 @@ GLIDE_ANGLES = (0.0, 45.0, 90.0, 135.0)
 GLIDE_AMPS = (1e-3, 3e-3, 1e-2, 3e-2)
 
 
-def _setup(angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude, period, dt, max_overlap):
-    atoms = cg.build.dislocation_dipole(nx, ny, phi, angle, max_overlap=max_overlap)
-    atoms.calc = cg.ChiralGranular(eps=eps, mu=mu, kt=kt, zeta=zeta, zeta_r=zeta_r, nthreads=1)
-    dyn = cg.DrivenDynamics(atoms, dt, drive=cg.OscillatoryShear(amplitude, period))
-    return atoms, dyn, round(period / dt)
+def _setup(angle, scene):
+    """(atoms, dynamics, steps per period) of the dipole at ``angle``: :data:`SCENE`
+    with the entries of ``scene`` replaced."""
+    unknown = set(scene) - set(SCENE)
+    if unknown:
+        raise TypeError(f"unknown scene parameters {sorted(unknown)}; known: {sorted(SCENE)}")
+    s = dict(SCENE, **scene)
+    atoms = cg.build.dislocation_dipole(
+        s["nx"], s["ny"], s["phi"], angle, max_overlap=s["max_overlap"]
+    )
+    atoms.calc = cg.ChiralGranular(
+        eps=s["eps"], mu=s["mu"], kt=s["kt"], zeta=s["zeta"], zeta_r=s["zeta_r"], nthreads=1
+    )
+    drive = cg.OscillatoryShear(s["amplitude"], s["period"])
+    dyn = cg.DrivenDynamics(atoms, s["dt"], drive=drive)
+    return atoms, dyn, round(s["period"] / s["dt"])
 
 
 def _dislocations(atoms, bref):
@@ -95,28 +106,10 @@ def _forces_on(c, p, bh):
     return tan, tot
 
 
-def force_point(
-    angle,
-    nx=100,
-    ny=30,
-    phi=0.92,
-    eps=0.6,
-    mu=1.0,
-    kt=10.0,
-    zeta=1.0,
-    zeta_r=1.0,
-    amplitude=1e-3,
-    period=1.0,
-    dt=0.01,
-    max_overlap=0.1,
-    equilibrate=20,
-    cycles=10,
-    series=False,
-):
-    """Cycle-averaged force on the sevenfold disc of each dislocation, projected on b."""
-    atoms, dyn, nsp = _setup(
-        angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude, period, dt, max_overlap
-    )
+def force_point(angle, equilibrate=20, cycles=10, series=False, **scene):
+    """Cycle-averaged force on the sevenfold disc of each dislocation, projected on b
+    (``scene``: entries of :data:`SCENE` to change)."""
+    atoms, dyn, nsp = _setup(angle, scene)
     bref = atoms.info["burgers_vectors"][0]
     dyn.run(nsp * equilibrate)
     per = {"+b": [], "-b": []}
@@ -171,26 +164,10 @@ def force_point(
     return res
 
 
-def glide_point(
-    angle,
-    nx=100,
-    ny=30,
-    phi=0.92,
-    eps=0.6,
-    mu=1.0,
-    kt=10.0,
-    zeta=1.0,
-    zeta_r=1.0,
-    amplitude=1e-3,
-    period=1.0,
-    dt=0.01,
-    max_overlap=0.1,
-    periods=300,
-):
-    """Track the dipole's dislocations every period: glide velocities along b."""
-    atoms, dyn, nsp = _setup(
-        angle, nx, ny, phi, eps, mu, kt, zeta, zeta_r, amplitude, period, dt, max_overlap
-    )
+def glide_point(angle, periods=300, **scene):
+    """Track the dipole's dislocations every period: glide velocities along b
+    (``scene``: entries of :data:`SCENE` to change)."""
+    atoms, dyn, nsp = _setup(angle, scene)
     bref = atoms.info["burgers_vectors"][0]
     d = Defects()
     tr = DislocationTracker()
