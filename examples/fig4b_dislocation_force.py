@@ -254,7 +254,6 @@ def figure(store, out):
     axs[1].set_ylabel("glide along b of the two dislocations (spacings)")
     axs[1].legend(fontsize=7)
     axs[1].set_title("displacement along b in 300 T_d (filled +b, open -b)", fontsize=9)
-    r = store.get(dict(SCENE, angle=0.0, amplitude=1e-3, series=True))
     for a, ax in ((0.0, axs[2]),):
         r = store.get(dict(SCENE, angle=a, amplitude=1e-2, series=True))
         if r is None or r["one_cycle"] is None:
