@@ -94,15 +94,14 @@ def _dislocations(atoms, bref):
 
 def _forces_on(c, p, bh):
     """Per-neighbour (tangential, total) force on disc p projected on bh (dicts)."""
-    n = c.rij / np.linalg.norm(c.rij, axis=1)[:, None]
-    t = np.column_stack([-n[:, 1], n[:, 0]])
-    ft = c.ft[:, None] * t
-    ftot = c.force
     tan, tot = {}, {}
     for sel, other, sgn in ((c.i == p, c.j, 1.0), (c.j == p, c.i, -1.0)):
-        for k in np.flatnonzero(sel):
-            tan[int(other[k])] = sgn * float(ft[k] @ bh)
-            tot[int(other[k])] = sgn * float(ftot[k] @ bh)
+        rows = np.flatnonzero(sel)          # only p's contacts, not the whole list
+        n = c.rij[rows] / np.linalg.norm(c.rij[rows], axis=1)[:, None]
+        ft = c.ft[rows, None] * np.column_stack([-n[:, 1], n[:, 0]])
+        for k, fk, fa in zip(other[rows], ft, c.force[rows]):
+            tan[int(k)] = sgn * float(fk @ bh)
+            tot[int(k)] = sgn * float(fa @ bh)
     return tan, tot
 
 
