@@ -19,7 +19,7 @@ import numpy as np
 import chiralgran as cg
 from chiralgran.analysis import Defects, SpinMap
 from chiralgran.checks import deepest_overlap
-from chiralgran.results import to_json
+from chiralgran.results import write_json
 
 #: the polycrystal scene (docs/validation.md, "Crystals with defects"): paper values where
 #: it gives them (mu = 1, eps = 0.6, gamma_d = 1e-3, T_d = 1, dt = 0.01, no drag, N in
@@ -56,14 +56,8 @@ def parser(doc, name):
     return ap
 
 
-def save_json(data, path):
-    """Write ``data`` as JSON atomically (a stopped run never leaves half a file)."""
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        fh.write(to_json(data) + "\n")
-    os.replace(tmp, path)
-    return path
+#: write ``data`` as JSON atomically (a stopped run never leaves half a file)
+save_json = write_json
 
 
 def load_json(path, default=None):
@@ -103,10 +97,26 @@ class PointStore:
         return res
 
 
-def build_polycrystal(n, phi, grains, seed, min_distance, max_overlap):
-    return cg.build.polycrystal(
+def polycrystal_atoms(
+    n,
+    phi,
+    grains,
+    seed,
+    mu,
+    eps,
+    kt,
+    zeta=0.0,
+    zeta_r=0.0,
+    min_distance=POLY["min_distance"],
+    max_overlap=POLY["max_overlap"],
+):
+    """The polycrystal scene at one point: ``cg.build.polycrystal`` with its calculator
+    (serial); the one scene of fig4a, sm_stability and sm_polycrystal_moduli."""
+    atoms = cg.build.polycrystal(
         n, phi, grains, seed=seed, min_distance=min_distance, max_overlap=max_overlap
     )
+    atoms.calc = cg.ChiralGranular(kt=kt, mu=mu, eps=eps, zeta=zeta, zeta_r=zeta_r, nthreads=1)
+    return atoms
 
 
 def polycrystal_point(
@@ -142,9 +152,10 @@ def polycrystal_point(
         of the sampled atoms are appended to it.
     """
     t0 = time.time()
-    atoms = build_polycrystal(n, phi, grains, seed, min_distance, max_overlap)
+    atoms = polycrystal_atoms(
+        n, phi, grains, seed, mu, eps, kt, zeta, zeta_r, min_distance, max_overlap
+    )
     worst = deepest_overlap(atoms)
-    atoms.calc = cg.ChiralGranular(kt=kt, mu=mu, eps=eps, zeta=zeta, zeta_r=zeta_r, nthreads=1)
     drive = cg.OscillatoryShear(amplitude, period) if amplitude > 0 else None
     dyn = cg.DrivenDynamics(atoms, dt, drive=drive)
     nsp = round(period / dt)
