@@ -153,8 +153,7 @@ def cmd_moduli(args):
                                            if k not in ("func", "out")},
                          caught, time.perf_counter() - t0)
     os.makedirs(args.out, exist_ok=True)
-    with atomic_output(js) as tmp:
-        write_json(data, tmp)
+    write_json(data, js)                    # atomic itself
     jpath = js
     fig = None
     if png and 3 in chiral.modes:
