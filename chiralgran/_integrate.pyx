@@ -12,7 +12,7 @@ from libc.stdlib cimport malloc, free
 from libc.string cimport memset, memcpy
 from cython.parallel cimport prange
 
-from chiralgran._cell cimport (G_SIN, cell_flip_due, cell_tilt, cell_update, drive_D,
+from chiralgran._cell cimport (G_SIN, cell_flip_count, cell_flip_due, cell_update, drive_D,
                                drive_rates, mat_inv, mat_mul)
 from chiralgran._forces cimport ForceOut, Kick, chunk_begin, evaluate_forces, half_kick
 from chiralgran._nlist cimport (nlist_affine_since_build, nlist_build, nlist_needs_rebuild,
@@ -28,7 +28,7 @@ cdef void _reduce_and_wrap(State* st, int stepping) noexcept nogil:
     velocities inside a step, V_c Href k for full-step velocities; inside a step the stored
     SLLOD force of the previous step is shifted by -m A_n H_n k too, so that the velocity
     predictor sees the image's force."""
-    cdef double a1x, a1y, a2x, a2y, tau, m
+    cdef double m
     cdef int i, k
     cdef double fx, fy, kx, ky, sx, sy
     cdef double* p = st.p.pos
@@ -49,17 +49,11 @@ cdef void _reduce_and_wrap(State* st, int stepping) noexcept nogil:
     cdef bint shift_force = False
     cdef double t = st.ig.t
     cdef double dt = st.ig.dt
-    if st.cell.pbcx and st.cell.pbcy:
-        a1x = st.cell.H[0]
-        a1y = st.cell.H[2]
-        a2x = st.cell.H[1]
-        a2y = st.cell.H[3]
-        tau = (a1x * a2x + a1y * a2y) / (a1x * a1x + a1y * a1y)
-        if tau > 0.5 + 1e-12 or tau < -0.5 - 1e-12:
-            m = floor(tau + 0.5)
-            st.cell.Href[1] -= m * st.cell.Href[0]
-            st.cell.Href[3] -= m * st.cell.Href[2]
-            cell_update(&st.cell, &st.drive, t)
+    if cell_flip_due(&st.cell):
+        m = cell_flip_count(st.cell.H)
+        st.cell.Href[1] -= m * st.cell.Href[0]
+        st.cell.Href[3] -= m * st.cell.Href[2]
+        cell_update(&st.cell, &st.drive, t)
     drive_D(&st.drive, t, D)
     mat_inv(D, Dinv)
     if st.drive.cell_follows:
