@@ -189,3 +189,15 @@ cdef inline void cell_min_image(const double* H, const double* Hinv, int pbcx, i
     out[1] = H[2] * fx + H[3] * fy
     k[0] = kx
     k[1] = ky
+
+
+cdef inline void cell_wrap(const double* H, const double* Hinv, int pbcx, int pbcy,
+                           double x, double y, double* k, double* s) noexcept nogil:
+    """Wrapping of the position (x, y) into the cell: k = floor(H^-1 r) on the periodic
+    axes (0 on open ones) and the shift s = H k, so that r - s lies in the cell."""
+    cdef double fx = Hinv[0] * x + Hinv[1] * y
+    cdef double fy = Hinv[2] * x + Hinv[3] * y
+    k[0] = floor(fx) if pbcx else 0.0
+    k[1] = floor(fy) if pbcy else 0.0
+    s[0] = H[0] * k[0] + H[1] * k[1]
+    s[1] = H[2] * k[0] + H[3] * k[1]

@@ -4,10 +4,9 @@
 and box flips."""
 import numpy as np
 cimport numpy as cnp
-from libc.math cimport floor
 
 from chiralgran._cell cimport (cell_flip_count, cell_min_image, cell_tilt, cell_width,
-                               mat_inv)
+                               cell_wrap, mat_inv)
 
 cnp.import_array()
 
@@ -48,12 +47,13 @@ def minimum_image(H, pbc, dr):
 
 
 def wrap(H, pbc, r):
-    """(r - H k, k) with k = floor(H^-1 r) on periodic axes: positions into the cell, as
-    the engine wraps them at a list rebuild."""
+    """(r - H k, k) with k = floor(H^-1 r) on periodic axes: positions into the cell, by
+    the engine's wrapping kernel (``cell_wrap``, used at a list rebuild)."""
     cdef double h[4]
     cdef double hi[4]
     cdef Py_ssize_t i, m
-    cdef double fx, fy, kx, ky
+    cdef double k[2]
+    cdef double s[2]
     _load(H, h)
     mat_inv(h, hi)
     p = np.ascontiguousarray(r, dtype=np.float64).reshape(-1, 2)
@@ -66,14 +66,11 @@ def wrap(H, pbc, r):
     cdef int px = 1 if pbc[0] else 0
     cdef int py = 1 if pbc[1] else 0
     for i in range(m):
-        fx = hi[0] * pv[i, 0] + hi[1] * pv[i, 1]
-        fy = hi[2] * pv[i, 0] + hi[3] * pv[i, 1]
-        kx = floor(fx) if px else 0.0
-        ky = floor(fy) if py else 0.0
-        rv[i, 0] = pv[i, 0] - (h[0] * kx + h[1] * ky)
-        rv[i, 1] = pv[i, 1] - (h[2] * kx + h[3] * ky)
-        kv[i, 0] = <long long> kx
-        kv[i, 1] = <long long> ky
+        cell_wrap(h, hi, px, py, pv[i, 0], pv[i, 1], k, s)
+        rv[i, 0] = pv[i, 0] - s[0]
+        rv[i, 1] = pv[i, 1] - s[1]
+        kv[i, 0] = <long long> k[0]
+        kv[i, 1] = <long long> k[1]
     return res, kk
 
 

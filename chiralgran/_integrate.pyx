@@ -7,13 +7,13 @@ docs/model.md ("Time integration", "Drive rates", "Lees-Edwards") states the sch
 step loop runs without the GIL; the O(N) loops (kick, drift, rebuild check, predictor) are
 split over the threads like the pair loop.
 """
-from libc.math cimport fabs, floor
+from libc.math cimport fabs
 from libc.stdlib cimport malloc, free
 from libc.string cimport memset, memcpy
 from cython.parallel cimport prange
 
-from chiralgran._cell cimport (G_SIN, cell_flip_count, cell_flip_due, cell_update, drive_D,
-                               drive_rates, mat_inv, mat_mul)
+from chiralgran._cell cimport (G_SIN, cell_flip_count, cell_flip_due, cell_update, cell_wrap,
+                               drive_D, drive_rates, mat_inv, mat_mul)
 from chiralgran._forces cimport ForceOut, Kick, chunk_begin, evaluate_forces, half_kick
 from chiralgran._nlist cimport (nlist_affine_since_build, nlist_build, nlist_needs_rebuild,
                                 nlist_skin_violated)
@@ -30,7 +30,9 @@ cdef void _reduce_and_wrap(State* st, int stepping) noexcept nogil:
     predictor sees the image's force."""
     cdef double m
     cdef int i, k
-    cdef double fx, fy, kx, ky, sx, sy
+    cdef double kx, ky, sx, sy
+    cdef double kk[2]
+    cdef double ss[2]
     cdef double* p = st.p.pos
     cdef double* v = st.p.vel
     cdef double* x0 = st.p.x0
@@ -71,13 +73,13 @@ cdef void _reduce_and_wrap(State* st, int stepping) noexcept nogil:
     else:
         memset(HV, 0, 4 * sizeof(double))
     for i in range(st.p.n):
-        fx = st.cell.Hinv[0] * p[2 * i] + st.cell.Hinv[1] * p[2 * i + 1]
-        fy = st.cell.Hinv[2] * p[2 * i] + st.cell.Hinv[3] * p[2 * i + 1]
-        kx = floor(fx) if st.cell.pbcx else 0.0
-        ky = floor(fy) if st.cell.pbcy else 0.0
+        cell_wrap(st.cell.H, st.cell.Hinv, st.cell.pbcx, st.cell.pbcy, p[2 * i], p[2 * i + 1],
+                  kk, ss)
+        kx = kk[0]
+        ky = kk[1]
         if kx != 0.0 or ky != 0.0:
-            sx = st.cell.H[0] * kx + st.cell.H[1] * ky
-            sy = st.cell.H[2] * kx + st.cell.H[3] * ky
+            sx = ss[0]
+            sy = ss[1]
             p[2 * i] -= sx
             p[2 * i + 1] -= sy
             v[2 * i] -= HV[0] * kx + HV[1] * ky
