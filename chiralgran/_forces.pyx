@@ -12,7 +12,7 @@ from libc.math cimport sqrt
 from libc.string cimport memset
 from cython.parallel cimport prange, parallel, threadid
 
-from chiralgran._cell cimport G_SIN, drive_g, drive_rates, mat_mul
+from chiralgran._cell cimport G_SIN, drive_rates, mat_mul
 from chiralgran._friction cimport (ContactParams, ContactOut, SENSE_FORCE, TRUNC_TOTAL,
                                    contact_law, contact_law_default)
 from chiralgran._state cimport E_NONE, E_OVERLAP
@@ -237,7 +237,6 @@ cdef int evaluate_forces(State* st, int stepping, int predicted, const double* v
     cdef double* err = out.err
     cdef const double* p = st.p.pos
     cdef const double* m = st.p.mass
-    cdef double g[3]
     cdef double L[4]
     cdef double A[4]
     cdef double Dd[4]
@@ -309,7 +308,6 @@ cdef int evaluate_forces(State* st, int stepping, int predicted, const double* v
     out.energy = sb[4]
     # one-body terms (drag relative to the streaming velocity, SLLOD force, loads) go
     # to ob, so that fb[0] keeps the interaction forces alone
-    drive_g(&st.drive, st.ig.t, g)
     sllod_acc = st.drive.sllod != 0 and st.drive.kind == G_SIN
     out.have_onebody = 1 if (drag or sllod_acc or rdrag or use_ext) else 0
     onebody = out.have_onebody != 0
