@@ -140,10 +140,8 @@ cdef int nlist_build(NList* nl, const CellGeom* c, const Particles* p) noexcept 
     w1 = cell_width(c.H, 1)
     if (c.pbcx and rc >= 0.5 * w0) or (c.pbcy and rc >= 0.5 * w1):
         return E_CELL
-    nbx = <int> floor(w0 / rc) if c.pbcx else max(1, <int> floor(w0 / rc))
-    nby = <int> floor(w1 / rc) if c.pbcy else max(1, <int> floor(w1 / rc))
-    nbx = max(1, min(nbx, 4096))
-    nby = max(1, min(nby, 4096))
+    nbx = max(1, min(<int> floor(w0 / rc), 4096))
+    nby = max(1, min(<int> floor(w1 / rc), 4096))
     nb = nbx * nby
     code = E_MEMORY
     fr = <double*> malloc((2 * n + 2) * sizeof(double))
