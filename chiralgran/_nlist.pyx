@@ -65,34 +65,27 @@ cdef void nlist_free(NList* nl) noexcept nogil:
     nl.npairs = 0
 
 
+cdef void* _grow(void* a, size_t nbytes, bint* ok) noexcept nogil:
+    """realloc(a, nbytes); on failure a itself (still valid, unchanged) and *ok = False."""
+    cdef void* q = realloc(a, nbytes)
+    if q == NULL:
+        ok[0] = False
+        return a
+    return q
+
+
 cdef int nlist_reserve(NList* nl, int cap) noexcept nogil:
-    cdef int* nbr
-    cdef unsigned char* img
-    cdef double* hist
-    cdef unsigned char* st
-    cdef double* pfn
-    cdef double* pft
+    """Room for cap pairs in every per-pair array (E_MEMORY leaves nl.cap as it was)."""
+    cdef bint ok = True
     if cap <= nl.cap:
         return E_NONE
-    nbr = <int*> realloc(nl.nbr, cap * sizeof(int))
-    if nbr != NULL:
-        nl.nbr = nbr
-    img = <unsigned char*> realloc(nl.img, cap * sizeof(unsigned char))
-    if img != NULL:
-        nl.img = img
-    hist = <double*> realloc(nl.hist, cap * sizeof(double))
-    if hist != NULL:
-        nl.hist = hist
-    st = <unsigned char*> realloc(nl.state, cap * sizeof(unsigned char))
-    if st != NULL:
-        nl.state = st
-    pfn = <double*> realloc(nl.pfn, cap * sizeof(double))
-    if pfn != NULL:
-        nl.pfn = pfn
-    pft = <double*> realloc(nl.pft, cap * sizeof(double))
-    if pft != NULL:
-        nl.pft = pft
-    if nbr == NULL or img == NULL or hist == NULL or st == NULL or pfn == NULL or pft == NULL:
+    nl.nbr = <int*> _grow(nl.nbr, cap * sizeof(int), &ok)
+    nl.img = <unsigned char*> _grow(nl.img, cap * sizeof(unsigned char), &ok)
+    nl.hist = <double*> _grow(nl.hist, cap * sizeof(double), &ok)
+    nl.state = <unsigned char*> _grow(nl.state, cap * sizeof(unsigned char), &ok)
+    nl.pfn = <double*> _grow(nl.pfn, cap * sizeof(double), &ok)
+    nl.pft = <double*> _grow(nl.pft, cap * sizeof(double), &ok)
+    if not ok:
         return E_MEMORY
     nl.cap = cap
     return E_NONE
