@@ -7,13 +7,13 @@ docs/model.md ("Time integration", "Drive rates", "Lees-Edwards") states the sch
 step loop runs without the GIL; the O(N) loops (kick, drift, rebuild check, predictor) are
 split over the threads like the pair loop.
 """
-from libc.math cimport fabs, floor
+from libc.math cimport fabs
 from libc.stdlib cimport malloc, free
 from libc.string cimport memset, memcpy
 from cython.parallel cimport prange
 
-from chiralgran._cell cimport (G_SIN, cell_flip_due, cell_tilt, cell_update, drive_D,
-                               drive_rates, mat_inv, mat_mul)
+from chiralgran._cell cimport (G_SIN, cell_flip_count, cell_flip_due, cell_update, cell_wrap,
+                               drive_D, drive_rates, mat_inv, mat_mul)
 from chiralgran._forces cimport ForceOut, Kick, chunk_begin, evaluate_forces, half_kick
 from chiralgran._nlist cimport (nlist_affine_since_build, nlist_build, nlist_needs_rebuild,
                                 nlist_skin_violated)
@@ -28,9 +28,11 @@ cdef void _reduce_and_wrap(State* st, int stepping) noexcept nogil:
     velocities inside a step, V_c Href k for full-step velocities; inside a step the stored
     SLLOD force of the previous step is shifted by -m A_n H_n k too, so that the velocity
     predictor sees the image's force."""
-    cdef double a1x, a1y, a2x, a2y, tau, m
+    cdef double m
     cdef int i, k
-    cdef double fx, fy, kx, ky, sx, sy
+    cdef double kx, ky, sx, sy
+    cdef double kk[2]
+    cdef double ss[2]
     cdef double* p = st.p.pos
     cdef double* v = st.p.vel
     cdef double* x0 = st.p.x0
@@ -49,17 +51,11 @@ cdef void _reduce_and_wrap(State* st, int stepping) noexcept nogil:
     cdef bint shift_force = False
     cdef double t = st.ig.t
     cdef double dt = st.ig.dt
-    if st.cell.pbcx and st.cell.pbcy:
-        a1x = st.cell.H[0]
-        a1y = st.cell.H[2]
-        a2x = st.cell.H[1]
-        a2y = st.cell.H[3]
-        tau = (a1x * a2x + a1y * a2y) / (a1x * a1x + a1y * a1y)
-        if tau > 0.5 + 1e-12 or tau < -0.5 - 1e-12:
-            m = floor(tau + 0.5)
-            st.cell.Href[1] -= m * st.cell.Href[0]
-            st.cell.Href[3] -= m * st.cell.Href[2]
-            cell_update(&st.cell, &st.drive, t)
+    if cell_flip_due(&st.cell):
+        m = cell_flip_count(st.cell.H)
+        st.cell.Href[1] -= m * st.cell.Href[0]
+        st.cell.Href[3] -= m * st.cell.Href[2]
+        cell_update(&st.cell, &st.drive, t)
     drive_D(&st.drive, t, D)
     mat_inv(D, Dinv)
     if st.drive.cell_follows:
@@ -77,13 +73,13 @@ cdef void _reduce_and_wrap(State* st, int stepping) noexcept nogil:
     else:
         memset(HV, 0, 4 * sizeof(double))
     for i in range(st.p.n):
-        fx = st.cell.Hinv[0] * p[2 * i] + st.cell.Hinv[1] * p[2 * i + 1]
-        fy = st.cell.Hinv[2] * p[2 * i] + st.cell.Hinv[3] * p[2 * i + 1]
-        kx = floor(fx) if st.cell.pbcx else 0.0
-        ky = floor(fy) if st.cell.pbcy else 0.0
+        cell_wrap(st.cell.H, st.cell.Hinv, st.cell.pbcx, st.cell.pbcy, p[2 * i], p[2 * i + 1],
+                  kk, ss)
+        kx = kk[0]
+        ky = kk[1]
         if kx != 0.0 or ky != 0.0:
-            sx = st.cell.H[0] * kx + st.cell.H[1] * ky
-            sy = st.cell.H[2] * kx + st.cell.H[3] * ky
+            sx = ss[0]
+            sy = ss[1]
             p[2 * i] -= sx
             p[2 * i + 1] -= sy
             v[2 * i] -= HV[0] * kx + HV[1] * ky
